@@ -1,0 +1,31 @@
+# The two entry points of the README: `make demo` (the paper's scenario) and `make test`.
+# Both create .venv with Python 3.11 when it is missing and install the package into it.
+PYTHON ?= python3.11
+VENV ?= .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+# No DDS traffic leaves this machine; tests pick their own ROS_DOMAIN_ID on top of this.
+export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
+
+.PHONY: demo test bench lint clean
+
+$(STAMP): setup.py setup.cfg constraints.txt
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[ros,solvers,test]'
+	touch $(STAMP)
+
+demo: $(STAMP)
+	$(BIN)/wmr-experiment --config config/paper.yaml --out results/paper --json results/paper/metrics.json
+
+test: $(STAMP)
+	$(BIN)/python -m pytest -q
+
+bench: $(STAMP)
+	$(BIN)/wmr-bench --config config/paper.yaml --json results/bench.json
+
+lint: $(STAMP)
+	$(BIN)/python -m flake8 wmr_dualloop test setup.py
+
+clean:
+	rm -rf $(VENV) build install log results *.egg-info

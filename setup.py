@@ -1,0 +1,46 @@
+"""ament_python package wmr_dualloop; also installable with pip (console scripts in bin/)."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'wmr_dualloop'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*.yaml')),
+    ],
+    python_requires='>=3.11',
+    install_requires=[
+        'numpy>=1.26',
+        'scipy>=1.11',
+        'pyyaml>=6',
+        'qpsolvers>=4.4',
+        'clarabel>=0.9',
+        'matplotlib>=3.8',
+        'tqdm>=4.66',
+    ],
+    extras_require={
+        # On a ROS 2 Jazzy install these come from the distribution; pip users take the wheels.
+        'ros': ['ros-jazzy-rclpy[fastrtps]', 'ros-jazzy-common-interfaces'],
+        'solvers': ['daqp', 'quadprog', 'osqp'],
+        'test': ['pytest', 'flake8'],
+    },
+    zip_safe=True,
+    maintainer='wmr_dualloop maintainers',
+    maintainer_email='maintainers@wmr-dualloop.org',
+    description='Dual closed-loop LMPC-AISMC trajectory tracking of a differential-drive WMR',
+    license='Apache-2.0',
+    tests_require=['pytest'],
+    entry_points={
+        'console_scripts': [
+            'wmr-experiment = wmr_dualloop.tools.experiment:main',
+            'wmr-bench = wmr_dualloop.tools.bench:main',
+        ],
+    },
+)

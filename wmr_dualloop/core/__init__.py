@@ -1,0 +1,1 @@
+"""ROS-free core: models, controllers, simulation and metrics (numpy only, no rclpy)."""

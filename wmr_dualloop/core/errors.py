@@ -1,0 +1,13 @@
+"""The package's exception types: one base, one subclass per kind of failure."""
+
+
+class WmrError(Exception):
+    """Base class of every error raised by wmr_dualloop."""
+
+
+class ConfigError(WmrError, ValueError):
+    """A configuration value is missing, unknown, of the wrong type or out of range."""
+
+
+class SolverError(WmrError, RuntimeError):
+    """The QP backend failed, reported infeasibility or is not installed."""

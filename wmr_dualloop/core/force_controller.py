@@ -1,0 +1,116 @@
+r"""The inner loop (paper section "Force controller"): desired velocity -> wheel torques.
+
+Every inner period: the ESO (:mod:`.eso`) updates its velocity and disturbance estimates from
+the measured velocity and the torques it applied; the AISMC (:mod:`.aismc`) computes the
+channel torques that track the smoothed desired velocity; they are split into wheel torques
+``tau_l = (tau_v + tau_w) / 2``, ``tau_r = (tau_v - tau_w) / 2`` and each is clipped to
+``torque_limit``.
+
+Command smoothing. The outer loop's command is piecewise constant every h; the paper "fits it
+as a smooth curve ... taking into account the optimal control increment at the current time
+and the control sequence at the previous time". We ramp from the value held when a new
+command arrives to the new command along the C^1 smoothstep::
+
+    eta_c(t) = eta_0 + (eta_new - eta_0) S((t - t_0) / T_r),   S(u) = 3u^2 - 2u^3 on [0, 1]
+
+with ramp time ``T_r = timing.command_ramp`` (0 gives the raw step). The ramp delays the
+command by T_r / 2 on average; the LMPC's model accounts for it (:mod:`.lmpc`), which is why the
+ramp time is a shared timing parameter rather than the inner loop's alone. The feed-forward derivative
+``eta_c'(t) = (eta_new - eta_0) S'(u) / T_r`` is continuous and zero at both ends, so the
+torque does not jump when a command arrives.
+"""
+
+import dataclasses
+from typing import NamedTuple
+
+import numpy as np
+
+from .aismc import AismcConfig, SlidingModeController
+from .eso import EsoConfig, ExtendedStateObserver
+from .plant import ModelConfig, split_wheel_torques, wheel_sum_difference
+from .validation import Validated, spec
+
+
+@dataclasses.dataclass(frozen=True)
+class ForceConfig(Validated):
+    """ESO, AISMC and torque bound of the inner loop."""
+
+    eso: EsoConfig = dataclasses.field(default_factory=EsoConfig)
+    aismc: AismcConfig = dataclasses.field(default_factory=AismcConfig)
+    torque_limit: float = spec('saturation of each wheel torque [N m]', 20.0, lo=0.0,
+                               lo_open=True, hi=1e4, live=True)
+
+
+class ForceOutput(NamedTuple):
+    """One inner step's torques and the internal signals worth recording."""
+
+    torques: np.ndarray       # (2,) [tau_l, tau_r] after saturation
+    command: np.ndarray       # (2,) smoothed desired velocity
+    command_rate: np.ndarray  # (2,) its derivative
+    estimate: np.ndarray      # (4,) ESO [v^, d^_v, omega^, d^_omega]
+    surface: np.ndarray       # (2,) sliding variables s
+    gain: np.ndarray          # (2,) adapted switching gains gamma^
+
+
+def smoothstep(u):
+    """``(S(u), S'(u))`` of the cubic smoothstep, u clipped to [0, 1]."""
+    u = min(max(u, 0.0), 1.0)
+    return u * u * (3.0 - 2.0 * u), 6.0 * u * (1.0 - u)
+
+
+class ForceController:
+    """ESO + AISMC for both channels with command smoothing and torque saturation."""
+
+    def __init__(self, config: ForceConfig, model: ModelConfig, ramp_time):
+        self.config = config
+        self.ramp_time = ramp_time
+        gains = model.input_gains
+        self.observer = ExtendedStateObserver(config.eso, gains)
+        self.sliding = SlidingModeController(config.aismc, gains)
+        self.started = False
+
+    def reset(self):
+        """Forget all state; the next :meth:`step` initialises from its measurement."""
+        self.started = False
+        self.sliding.reset()
+
+    def set_command(self, t, command):
+        """A new desired velocity ``[v_c, omega_c]`` valid from ``t``."""
+        if self.started:
+            held, _ = self._shaped(t)
+        else:
+            held = np.asarray(command, dtype=float)
+        self._ramp = (float(t), held, np.asarray(command, dtype=float))
+
+    def _shaped(self, t):
+        t0, start, target = self._ramp
+        ramp = self.ramp_time
+        if ramp <= 0.0:
+            return target.copy(), np.zeros(2)
+        value, slope = smoothstep((t - t0) / ramp)
+        return start + (target - start) * value, (target - start) * slope / ramp
+
+    def step(self, t, measured_velocity):
+        """Return the :class:`ForceOutput` at ``t`` for the measured ``[v, omega]``.
+
+        :meth:`set_command` must have been called at least once before.
+        """
+        measured = np.asarray(measured_velocity, dtype=float)
+        if not self.started:
+            self.observer.reset(measured)
+            self._time, self._channels = float(t), np.zeros(2)
+            self._saturated = np.zeros(2, dtype=bool)
+            self.started = True
+        elapsed = float(t) - self._time
+        estimate = self.observer.step(measured, self._channels, elapsed)
+        command, rate = self._shaped(t)
+        channels = self.sliding.step(command, rate, estimate[0::2], estimate[1::2], elapsed,
+                                     self._saturated)
+        limit = self.config.torque_limit
+        wheels = split_wheel_torques(channels)
+        torques = np.clip(wheels, -limit, limit)
+        self._saturated = np.repeat(np.any(torques != wheels), 2)
+        self._channels = wheel_sum_difference(torques)
+        self._time = float(t)
+        return ForceOutput(torques, command, rate, estimate, self.sliding.surface.copy(),
+                           self.sliding.gain.copy())

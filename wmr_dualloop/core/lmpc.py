@@ -1,0 +1,280 @@
+r"""Laguerre-function MPC on the linearised tracking-error model (paper eqs. 9-32).
+
+Symbols: q~ = q_r - q -> ``error`` ``[e_x, e_y, e_theta]``; eta~ = eta_r - eta ->
+``feedback`` (the error system's input, eq. 9); Delta eta~ -> ``increment``; eta_c = eta_r -
+eta~ -> ``command`` (the desired velocity [v_c, omega_c]); mu -> ``coefficients``; h ->
+``period``; N_p, N_c -> ``prediction_horizon``, ``control_horizon``.
+
+Error model (eq. 9), linearised about the reference, discretised with Euler (eq. 10)::
+
+    q~(k+1) = A_h q~(k) + B_h eta~(k)
+    A_h = [[1, 0, -v_r sin(th_r) h],      B_h = [[cos(th_r) h, 0],
+           [0, 1,  v_r cos(th_r) h],             [sin(th_r) h, 0],
+           [0, 0,  1             ]]              [0,           h]]
+
+(the paper prints ``v_r sin(th_r) h`` in row 2 of A_h, a typo: the derivative of
+``y' = v sin(th)`` is ``v cos(th)``). The augmented state ``x(k) = [q~(k); eta~(k-1)]`` (eq. 11)
+is driven by the increments, which the Laguerre network parameterises per input,
+``Delta eta~(k+m) = blockdiag(L_v(m)^T, L_w(m)^T) mu`` (eq. 19). The cost (eqs. 22-25)::
+
+    J = sum_{m=1}^{N_p} x(k+m)^T Q x(k+m) + mu^T R_L mu = mu^T Omega mu + 2 mu^T Upsilon x(k) + c
+
+with ``Q = C^T diag(state_weights) C`` (the paper: ``Q = C^T C``) and ``R_L = a I`` (paper
+``a = 0.5``). Constraints (eqs. 26-27) are imposed over the first ``constraint_horizon`` steps,
+on the command (``constraint_on: command``: ``|eta_c| <= eta_max``, ``|Delta eta_c| <=
+Delta eta_max``) or on the error system's input (``feedback``: the same bounds on eta~,
+Delta eta~). Both are box constraints on ``[Delta eta~(m); eta~(m)]``, linear in mu, so the
+constraint matrix is built once and only its bounds change. ``terminal_constraint`` adds
+Theorem 1's ``x(k+N_p) = 0``.
+
+``linearisation: frozen`` holds A_h, B_h at the current reference over the horizon, as the
+paper assumes; ``along_horizon`` (default) evaluates them at each predicted reference sample.
+Either way the products of A_h collapse to sums, because ``A(i) A(j) = 0`` for this model
+(only column 3 of A is non-zero and row 3 of A is zero)::
+
+    A_h(m-1) ... A_h(j) = I + h sum_{l=j}^{m-1} A(l)
+
+so the prediction matrices are cumulative sums, built in O(N_p N) per step instead of the
+O(N_p^2) products of eq. 20 (equal to them; the tests check against eq. 20 literally).
+
+The baseline MPC of :mod:`.mpc` is this same controller with the pulse basis (Laguerre pole 0,
+N = N_c), which is what ordinary MPC with N_c free increments per input is.
+"""
+
+import dataclasses
+import time
+from typing import NamedTuple
+
+import numpy as np
+
+from .laguerre import laguerre_basis
+from .qp import QpSolver
+from .trajectories import wrap_angle
+from .validation import Validated, check_int, spec
+
+
+@dataclasses.dataclass(frozen=True)
+class LmpcConfig(Validated):
+    """Horizons, weights, Laguerre network, constraints and QP backend of the outer loop."""
+
+    period: float = spec('sampling time h of the outer loop [s]', 0.2, lo=1e-3, hi=10.0)
+    prediction_horizon: int = spec('prediction horizon N_p [steps]', 20, kind=int, lo=1,
+                                   hi=500)
+    control_horizon: int = spec('control horizon N_c [steps]: stored sequence length, and the '
+                                'MPC baseline decision length', 6, kind=int, lo=1, hi=500)
+    constraint_horizon: int = spec('steps over which the constraints are imposed; 0 means N_c',
+                                   0, kind=int, lo=0, hi=500)
+    laguerre_terms: int = spec('Laguerre functions N per input', 8, kind=int, lo=1, hi=100)
+    laguerre_pole: float = spec('Laguerre pole alpha', 0.8, lo=0.0, hi=1.0, hi_open=True)
+    state_weights: tuple = spec('diagonal of the weight on [e_x, e_y, e_theta]',
+                                (1.0, 1.0, 1.0), length=3, lo=0.0, hi=1e6, live=True)
+    input_weight: float = spec('weight a of R_L = a I on the coefficients', 0.5, lo=0.0,
+                               lo_open=True, hi=1e6, live=True)
+    v_max: float = spec('bound on |v| [m/s]', 0.8, lo=0.0, lo_open=True, hi=100.0, live=True)
+    omega_max: float = spec('bound on |omega| [rad/s]', 1.0, lo=0.0, lo_open=True, hi=100.0,
+                            live=True)
+    dv_max: float = spec('bound on |Delta v| per step [m/s]', 0.2, lo=0.0, lo_open=True,
+                         hi=100.0, live=True)
+    domega_max: float = spec('bound on |Delta omega| per step [rad/s]', 0.5, lo=0.0,
+                             lo_open=True, hi=100.0, live=True)
+    constraint_on: str = spec('what the bounds limit: the command eta_c or the feedback eta~',
+                              'command', choices=('command', 'feedback'))
+    linearisation: str = spec('error model held at the current reference or evaluated along '
+                              'the horizon', 'along_horizon', choices=('frozen', 'along_horizon'))
+    discretisation: str = spec('euler: eq. 10 as printed, at the sample; midpoint: at the '
+                               'half period, with the reference velocity change the held '
+                               'command does not follow', 'midpoint',
+                               choices=('euler', 'midpoint'))
+    terminal_constraint: bool = spec('impose x(k+N_p) = 0 (Theorem 1)', False, kind=bool)
+    solver: str = spec('qpsolvers backend', 'clarabel', kind=str)
+    unconstrained_shortcut: bool = spec('skip the backend when the unconstrained optimum is '
+                                        'feasible', True, kind=bool)
+
+    def __post_init__(self):
+        super().__post_init__()
+        # Both horizons index into the prediction, so neither may exceed it.
+        check_int('constraint_horizon', self.constraint_horizon, 0, self.prediction_horizon)
+        check_int('control_horizon', self.control_horizon, 1, self.prediction_horizon)
+
+    @property
+    def constrained_steps(self):
+        """Number of steps carrying constraints."""
+        return self.constraint_horizon or self.control_horizon
+
+    @property
+    def velocity_bounds(self):
+        """``eta_max = [v_max, omega_max]``."""
+        return np.array([self.v_max, self.omega_max])
+
+    @property
+    def increment_bounds(self):
+        """``Delta eta_max = [dv_max, domega_max]``."""
+        return np.array([self.dv_max, self.domega_max])
+
+
+class ReferenceWindow(NamedTuple):
+    """The reference sampled at ``k-1, k, ..., k+N_p`` (arrays of N_p + 2 values)."""
+
+    theta: np.ndarray
+    v: np.ndarray
+    omega: np.ndarray
+
+
+class Plan(NamedTuple):
+    """An optimal sequence at step k (row m is step k+m, m = 0 .. N_p-1)."""
+
+    increments: np.ndarray        # (N_p, 2) Delta eta~(k+m)
+    feedback: np.ndarray          # (N_p, 2) eta~(k+m)
+    commands: np.ndarray          # (N_p, 2) eta_c(k+m) = eta_r(k+m) - eta~(k+m)
+    predicted_errors: np.ndarray  # (N_p + 1, 3) q~*(k+m|k), m = 0 .. N_p
+    coefficients: np.ndarray      # (2N,) mu
+    cost: float                   # J at the optimum (including the constant term)
+    method: str                   # 'unconstrained' or the backend's name
+    solve_time: float             # [s], build + solve
+
+
+class PredictiveController:
+    """Linear MPC of the error system with increments spanned by a per-input basis.
+
+    ``basis`` is the ``(N_p, n)`` matrix whose row m holds the n basis functions at step m
+    (the same basis for both inputs); :class:`LmpcController` and :class:`.mpc.MpcController`
+    differ only in it.
+    """
+
+    def __init__(self, config: LmpcConfig, basis, command_ramp=0.0):
+        self.config = config
+        horizon = config.prediction_horizon
+        n = basis.shape[1]
+        # lb[m] maps mu to Delta eta~(k+m); lc[m] = sum_{j<=m} lb[j] maps it to the change of
+        # eta~ since k-1. One extra column carries the known part of the input (eta~(k-1) and
+        # the reference's own change over each period) through the same recursions.
+        lb = np.zeros((horizon, 2, 2 * n + 1))
+        lb[:, 0, :n] = basis
+        lb[:, 1, n:2 * n] = basis
+        lc = np.cumsum(lb, axis=0)
+        self._lc = lc
+        # The inner loop ramps each new command over ``command_ramp`` seconds, so over period k
+        # the robot receives on average eta_c(k) - (T_r / 2h) Delta eta_c(k): the model's input
+        # is eta~(k) + c (Delta eta_r(k) - Delta eta~(k)) with c = T_r / (2h).
+        self._ramp_share = command_ramp / (2.0 * config.period)
+        self._lc_model = lc - self._ramp_share * lb
+        self._n = 2 * n
+        steps = config.constrained_steps
+        rows = np.concatenate([lb[:steps, :, :2 * n], lc[:steps, :, :2 * n]]).reshape(-1, 2 * n)
+        self._g = np.vstack([rows, -rows])
+        self._weights = np.tile(np.asarray(config.state_weights), horizon)
+        self._hessian_reg = config.input_weight * np.eye(2 * n)
+        self.solver = QpSolver(config.solver, config.unconstrained_shortcut)
+
+    @property
+    def variables(self):
+        """Number of decision variables (2 N)."""
+        return self._n
+
+    def prediction(self, error, known_input, window: ReferenceWindow):
+        """Return ``(P, F)``: ``q~(k+m) = F[m] + P[m] @ mu`` for m = 1 .. N_p.
+
+        ``known_input`` (N_p, 2) is the input the model sees besides the increments.
+        """
+        cfg = self.config
+        h = cfg.period
+        horizon = cfg.prediction_horizon
+        theta, v = window.theta, window.v
+        if cfg.discretisation == 'midpoint':
+            # Half a period on: the average of each sample and the next, the heading through
+            # its wrapped difference.
+            theta = theta[1:-1] + 0.5 * wrap_angle(np.diff(theta[1:]))
+            v = 0.5 * (v[1:-1] + v[2:])
+        else:
+            theta, v = theta[1:-1], v[1:-1]
+        if cfg.linearisation == 'frozen':
+            theta, v = np.full(horizon, theta[0]), np.full(horizon, v[0])
+        cos, sin = np.cos(theta), np.sin(theta)
+        # C_a(m) = sum_{l<m} a_l with a = -v_r sin(th_r), b = v_r cos(th_r) (column 3 of A).
+        cum_a = np.concatenate(([0.0], np.cumsum(-v * sin)))
+        cum_b = np.concatenate(([0.0], np.cumsum(v * cos)))
+        lc = self._lc_model.copy()
+        lc[:, :, -1] = known_input
+        lc_v, lc_w = lc[:, 0, :], lc[:, 1, :]
+        s_v_x = np.cumsum(cos[:, None] * lc_v, axis=0)
+        s_v_y = np.cumsum(sin[:, None] * lc_v, axis=0)
+        s_w = np.cumsum(lc_w, axis=0)
+        t_a = np.cumsum(cum_a[1:, None] * lc_w, axis=0)
+        t_b = np.cumsum(cum_b[1:, None] * lc_w, axis=0)
+        p = np.empty((horizon, 3, lc_v.shape[1]))
+        p[:, 0] = h * s_v_x + h * h * (cum_a[1:, None] * s_w - t_a)
+        p[:, 1] = h * s_v_y + h * h * (cum_b[1:, None] * s_w - t_b)
+        p[:, 2] = h * s_w
+        free = np.empty((horizon, 3))
+        free[:, 0] = error[0] + h * cum_a[1:] * error[2]
+        free[:, 1] = error[1] + h * cum_b[1:] * error[2]
+        free[:, 2] = error[2]
+        return p, free
+
+    def solve(self, error, previous_feedback, window: ReferenceWindow):
+        """Solve at step k for ``error`` q~(k) and ``previous_feedback`` eta~(k-1).
+
+        Raises :class:`SolverError` when the backend fails or the problem is infeasible.
+        """
+        start = time.perf_counter()
+        cfg = self.config
+        n = self._n
+        known = np.broadcast_to(previous_feedback, (cfg.prediction_horizon, 2))
+        reference = np.column_stack([window.v, window.omega])
+        if cfg.discretisation == 'midpoint':
+            known = known + 0.5 * np.diff(reference[1:], axis=0)
+        if self._ramp_share:
+            known = known + self._ramp_share * np.diff(reference[:-1], axis=0)
+        p_full, free = self.prediction(np.asarray(error, float), known, window)
+        free = free + p_full[:, :, n]
+        p = p_full[:, :, :n].reshape(-1, n)
+        free_flat = free.reshape(-1)
+        pw = p.T * self._weights
+        hessian = pw @ p + self._hessian_reg
+        gradient = pw @ free_flat
+        lower, upper = self._bounds(previous_feedback, window)
+        a = b = None
+        if cfg.terminal_constraint:
+            last = self._lc[-1, :, :n]
+            a = np.vstack([p_full[-1, :, :n], last])
+            b = -np.concatenate([free[-1], previous_feedback])
+        result = self.solver.solve(2.0 * hessian, 2.0 * gradient, self._g,
+                                   np.concatenate([upper, -lower]), a, b)
+        mu = result.x
+        predicted = free + (p @ mu).reshape(-1, 3)
+        feedback = previous_feedback + self._lc[:, :, :n] @ mu
+        increments = np.diff(np.vstack([previous_feedback, feedback]), axis=0)
+        cost = float(np.sum(self._weights * (predicted.reshape(-1) ** 2))
+                     + cfg.input_weight * mu @ mu)
+        commands = reference[1:-1] - feedback
+        return Plan(increments, feedback, commands, np.vstack([error, predicted]), mu, cost,
+                    result.method, time.perf_counter() - start)
+
+    def _bounds(self, previous_feedback, window):
+        """Bounds on ``[Delta eta~(m); change of eta~ since k-1]`` for the constrained steps."""
+        cfg = self.config
+        steps = cfg.constrained_steps
+        eta_max = np.tile(cfg.velocity_bounds, (steps, 1))
+        d_max = np.tile(cfg.increment_bounds, (steps, 1))
+        if cfg.constraint_on == 'feedback':
+            inc_lo, inc_hi = -d_max, d_max
+            val_lo = -eta_max - previous_feedback
+            val_hi = eta_max - previous_feedback
+        else:
+            reference = np.column_stack([window.v, window.omega])
+            d_ref = np.diff(reference[:-1], axis=0)[:steps]
+            inc_lo, inc_hi = d_ref - d_max, d_ref + d_max
+            offset = reference[1:steps + 1] - previous_feedback
+            val_lo, val_hi = offset - eta_max, offset + eta_max
+        lower = np.concatenate([inc_lo.reshape(-1), val_lo.reshape(-1)])
+        upper = np.concatenate([inc_hi.reshape(-1), val_hi.reshape(-1)])
+        return lower, upper
+
+
+class LmpcController(PredictiveController):
+    """The paper's LMPC: the increments are spanned by N Laguerre functions per input."""
+
+    def __init__(self, config: LmpcConfig, command_ramp=0.0):
+        super().__init__(config, laguerre_basis(config.laguerre_pole, config.laguerre_terms,
+                                                config.prediction_horizon), command_ramp)
+

@@ -1,0 +1,119 @@
+"""The outer loop (paper section "Motion controller"): pose -> desired velocity every h.
+
+Each :meth:`MotionController.step` at ``t = k h``:
+
+1. samples the reference at ``k-1, ..., k+N_p`` and forms the error q~ = q_r - q;
+2. asks the solution condition (:mod:`.trigger`) whether the stored plan still holds;
+3. if not, solves the QP of the predictive controller (LMPC or the MPC baseline) for a new
+   plan of increments; otherwise it keeps the stored one (eq. 30: the feedback correction uses
+   the stored increments, ``eta~(k+ell) = eta~(k+ell-1) + Delta eta~*(k+ell|k)``);
+4. returns the command ``eta_c = eta_r(k) - eta~(k)``.
+
+``controller: lmpc`` and ``mpc`` solve every step; ``lmpc-triggered`` applies the condition.
+When a solve fails (infeasible problem or backend error) the stored plan is shifted on if one
+is left, else the previous command is held, clipped to the bounds; both are counted.
+"""
+
+import dataclasses
+import time
+from typing import NamedTuple, Optional
+
+import numpy as np
+
+from .errors import SolverError
+from .lmpc import LmpcConfig, LmpcController, Plan, ReferenceWindow
+from .mpc import MpcController
+from .trajectories import pose_error
+from .trigger import PERIODIC, START, SolutionCondition, TriggerConfig
+from .validation import Validated, spec
+
+CONTROLLERS = ('lmpc-triggered', 'lmpc', 'mpc')
+
+
+@dataclasses.dataclass(frozen=True)
+class MotionConfig(Validated):
+    """Which outer-loop controller runs, with its QP and trigger settings."""
+
+    controller: str = spec('outer-loop controller', 'lmpc-triggered', choices=CONTROLLERS)
+    lmpc: LmpcConfig = dataclasses.field(default_factory=LmpcConfig)
+    trigger: TriggerConfig = dataclasses.field(default_factory=TriggerConfig)
+
+
+class MotionOutput(NamedTuple):
+    """What one outer step decided and why."""
+
+    command: np.ndarray          # (2,) [v_c, omega_c]
+    error: np.ndarray            # (3,) q~(k) = [e_x, e_y, e_theta]
+    reference: np.ndarray        # (5,) [x_r, y_r, theta_r, v_r, omega_r] at t
+    solved: bool                 # a QP was solved this step
+    reason: str                  # start/periodic/exhausted/deviation, or 'stored'/'fallback'
+    steps_since_solve: int       # ell after this step's decision
+    deviation: float             # ||q~(k) - q~*(k|k-ell)||, nan right after a solve
+    threshold: float             # kappa c(ell) varpi, nan when not applicable
+    step_time: float             # wall time of the whole step [s]
+    plan: Optional[Plan]         # the plan in use
+
+
+class MotionController:
+    """LMPC (optionally triggered) or MPC baseline, stepping every ``lmpc.period``."""
+
+    def __init__(self, config: MotionConfig, trajectory, half_track, command_ramp=0.0):
+        self.config = config
+        self.trajectory = trajectory
+        lmpc = config.lmpc
+        predictor = MpcController if config.controller == 'mpc' else LmpcController
+        self.predictor = predictor(lmpc, command_ramp)
+        self.condition = SolutionCondition(config.trigger, lmpc.period, lmpc.control_horizon,
+                                           lmpc.v_max, lmpc.omega_max, half_track)
+        self._offsets = lmpc.period * np.arange(-1, lmpc.prediction_horizon + 1)
+        self.reset()
+
+    def reset(self, previous_command=(0.0, 0.0)):
+        """Forget the stored plan; ``previous_command`` is eta_c(k-1) (the robot at rest)."""
+        self.plan = None
+        self.steps_since_solve = 0
+        self.previous_command = np.array(previous_command, dtype=float)
+        self.solves = 0
+        self.failures = 0
+
+    def step(self, t, pose):
+        """Return the :class:`MotionOutput` for ``pose = [x, y, theta]`` measured at ``t``."""
+        start = time.perf_counter()
+        ref = self.trajectory.sample(t + self._offsets)
+        window = ReferenceWindow(ref.theta, ref.v, ref.omega)
+        now = np.array([ref.x[1], ref.y[1], ref.theta[1], ref.v[1], ref.omega[1]])
+        error = pose_error(now[:3], np.asarray(pose, float))
+        reference_velocity = now[3:]
+        steps = self.steps_since_solve + 1
+        deviation = threshold = float('nan')
+        if self.plan is None:
+            reason = START
+        elif self.config.controller != 'lmpc-triggered':
+            reason = PERIODIC
+        else:
+            deviation = float(np.linalg.norm(error - self.plan.predicted_errors[steps]))
+            threshold = self.condition.threshold(steps)
+            reason = self.condition.reason(steps, deviation)
+        solved = False
+        if reason is not None:
+            previous_feedback = np.array([ref.v[0], ref.omega[0]]) - self.previous_command
+            try:
+                self.plan = self.predictor.solve(error, previous_feedback, window)
+                self.steps_since_solve = steps = 0
+                self.solves += 1
+                solved = True
+            except SolverError:
+                self.failures += 1
+                reason = 'fallback'
+        else:
+            reason = 'stored'
+        if solved or (self.plan is not None and steps < len(self.plan.feedback)):
+            self.steps_since_solve = steps
+            command = reference_velocity - self.plan.feedback[steps]
+        else:
+            bounds = self.config.lmpc.velocity_bounds
+            command = np.clip(self.previous_command, -bounds, bounds)
+            self.plan = None
+        self.previous_command = command
+        return MotionOutput(command, error, now, solved, reason, self.steps_since_solve,
+                            deviation, threshold, time.perf_counter() - start, self.plan)

@@ -1,0 +1,128 @@
+"""The headless closed loop, with the timing the ROS graph has.
+
+Per inner period ``T`` (``timing.inner_period``, 10 ms default), at ``t = j T``:
+
+1. the plant's state at t is the odometry (pose, body velocities);
+2. every ``h / T``-th period the motion controller steps on that pose and its command becomes
+   valid at ``t + command_delay`` (0 by default, as when the outer loop answers within the
+   inner period);
+3. the force controller takes the newest valid command and the odometry and returns torques;
+4. the plant integrates ``T`` under those torques (RK4 at ``plant.step``, 1 ms default).
+
+The ROS lockstep mode reproduces exactly this sequence, which is what makes a lockstep ROS run
+equal to :func:`run_experiment` of the same configuration.
+"""
+
+import collections
+import time
+
+import numpy as np
+
+from .config import ExperimentConfig
+from .disturbances import Disturbance
+from .force_controller import ForceController
+from .metrics import Trace
+from .motion_controller import MotionController
+from .plant import Plant, wheel_sum_difference
+from .trajectories import make_trajectory
+
+
+def initial_state(config: ExperimentConfig, trajectory):
+    """The robot's start ``[x, y, theta, v, omega]``: the reference at 0 minus q~(0)."""
+    ref = trajectory.sample(0.0)
+    e0 = config.scenario.initial_error
+    v0 = config.scenario.initial_velocity
+    return np.array([ref.x - e0[0], ref.y - e0[1], ref.theta - e0[2], v0[0], v0[1]])
+
+
+def make_plant(config: ExperimentConfig):
+    """The simulated robot with its true parameters and disturbance."""
+    scenario = config.scenario
+    true_model = scenario.plant.model
+    disturbance = Disturbance(scenario.disturbance, true_model.mass, true_model.inertia)
+    return Plant(scenario.plant, disturbance)
+
+
+class ClosedLoop:
+    """Plant, force controller and motion controller wired as in the paper's Fig. 2."""
+
+    def __init__(self, config: ExperimentConfig):
+        self.config = config
+        self.trajectory = make_trajectory(config.trajectory)
+        self.plant = make_plant(config)
+        ramp = config.timing.command_ramp
+        self.force = ForceController(config.force, config.model, ramp)
+        self.motion = MotionController(config.motion, self.trajectory,
+                                       config.model.half_track, ramp)
+
+    def run(self, duration, progress=None):
+        """Simulate ``duration`` seconds; return the :class:`Trace`.
+
+        ``progress`` is an optional callable taking the number of inner periods just done.
+        """
+        cfg = self.config
+        period = cfg.timing.inner_period
+        delay = cfg.timing.command_delay
+        steps = int(round(duration / period))
+        state0 = initial_state(cfg, self.trajectory)
+        self.plant.reset(state0)
+        self.force.reset()
+        self.motion.reset(previous_command=state0[3:])
+        self.force.set_command(0.0, state0[3:])
+        pending = collections.deque()
+        n = steps + 1
+        rec = {name: np.empty((n, width)) for name, width in
+               (('state', 5), ('torques', 2), ('command', 2), ('estimate', 4))}
+        outer = []
+        started = time.perf_counter()
+        for j in range(n):
+            t = j * period
+            state = self.plant.state
+            if j % cfg.outer_every == 0:
+                out = self.motion.step(t, state[:3])
+                pending.append((t + delay, out.command))
+                outer.append((t, out))
+            while pending and pending[0][0] <= t + 1e-9:
+                stamp, command = pending.popleft()
+                self.force.set_command(stamp, command)
+            force = self.force.step(t, state[3:])
+            rec['state'][j] = state
+            rec['torques'][j] = force.torques
+            rec['command'][j] = force.command
+            rec['estimate'][j] = force.estimate
+            if j < steps:
+                self.plant.step(force.torques, period)
+            if progress is not None and j % 100 == 0:
+                progress(min(100, n - j))
+        wall = time.perf_counter() - started
+        times = period * np.arange(n)
+        return self._trace(times, rec, outer, wall)
+
+    def _trace(self, times, rec, outer, wall):
+        ref = self.trajectory.sample(times)
+        reference = np.column_stack([ref.x, ref.y, ref.theta, ref.v, ref.omega])
+        # The ESO estimates the lumped disturbance relative to the nominal model: the true
+        # disturbance plus what the torque applied over the last period does differently on
+        # the true plant (zero without model mismatch).
+        true_gains = np.array(self.config.scenario.plant.model.input_gains)
+        nominal_gains = np.array(self.config.model.input_gains)
+        applied = np.vstack([np.zeros(2), rec['torques'][:-1]])
+        channels = np.column_stack(wheel_sum_difference(applied.T))
+        lumped = self.plant.disturbance.acceleration(times) + (true_gains - nominal_gains) \
+            * channels
+        outputs = [o for _, o in outer]
+        return Trace(
+            time=times, state=rec['state'], reference=reference, torques=rec['torques'],
+            command=rec['command'], estimate=rec['estimate'], disturbance=lumped,
+            outer_time=np.array([t for t, _ in outer]),
+            outer_command=np.array([o.command for o in outputs]),
+            outer_error=np.array([o.error for o in outputs]),
+            solved=np.array([o.solved for o in outputs]),
+            step_time=np.array([o.step_time for o in outputs]),
+            solve_time=np.array([o.plan.solve_time if o.solved else np.nan for o in outputs]),
+            pulse_window=self.plant.disturbance.pulse_window(), wall_time=wall)
+
+
+def run_experiment(config: ExperimentConfig, duration, progress=None):
+    """Build a :class:`ClosedLoop` and run it; return the :class:`Trace`."""
+    return ClosedLoop(config).run(duration, progress)

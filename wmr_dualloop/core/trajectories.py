@@ -1,0 +1,270 @@
+"""Reference trajectories with exact analytic derivatives.
+
+Each trajectory supplies only the position and its first three time derivatives;
+:func:`reference_from_derivatives` turns them into the reference pose and velocities of the
+paper's reference robot (q_r = [x_r, y_r, θ_r], η_r = [v_r, ω_r]) and their rates::
+
+    θ_r = atan2(ẏ, ẋ)                       v_r = sqrt(ẋ² + ẏ²)
+    ω_r = (ẋÿ − ẏẍ) / v_r²                  v̇_r = (ẋẍ + ẏÿ) / v_r
+    ω̇_r = (ẋy⃛ − ẏx⃛) / v_r² − 2 ω_r v̇_r / v_r
+
+No finite differences are used anywhere, so v̇_r and ω̇_r (needed by the feed-forward of the
+inner loop) are exact. Every curve keeps v_r > 0, otherwise θ_r and ω_r are undefined.
+"""
+
+import dataclasses
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from .validation import spec, Validated
+
+
+class Reference(NamedTuple):
+    """Reference state at time t; each field a float (scalar t) or an array shaped like t.
+
+    Units: x, y [m]; theta [rad] in (-pi, pi]; v [m/s]; omega [rad/s]; v_dot [m/s²];
+    omega_dot [rad/s²].
+    """
+
+    x: object
+    y: object
+    theta: object
+    v: object
+    omega: object
+    v_dot: object
+    omega_dot: object
+
+
+def wrap_angle(angle):
+    """Wrap ``angle`` [rad] (float or array) to (-pi, pi]."""
+    wrapped = np.pi - np.mod(np.pi - np.asarray(angle, dtype=float), 2.0 * np.pi)
+    return float(wrapped) if wrapped.ndim == 0 else wrapped
+
+
+def reference_from_derivatives(x, y, dx, dy, ddx, ddy, dddx, dddy):
+    """Build a :class:`Reference` from position derivatives up to third order.
+
+    Inputs broadcast together; 0-d results are returned as floats. The formulas are in the
+    module docstring; ω̇_r is d/dt of (ẋÿ − ẏẍ)/v², using d(v²)/dt = 2 v v̇.
+    """
+    x, y, dx, dy, ddx, ddy, dddx, dddy = np.broadcast_arrays(
+        *(np.asarray(a, dtype=float) for a in (x, y, dx, dy, ddx, ddy, dddx, dddy)))
+    speed_sq = dx * dx + dy * dy
+    speed = np.sqrt(speed_sq)
+    omega = (dx * ddy - dy * ddx) / speed_sq
+    v_dot = (dx * ddx + dy * ddy) / speed
+    omega_dot = (dx * dddy - dy * dddx) / speed_sq - 2.0 * omega * v_dot / speed
+    theta = np.arctan2(dy, dx)
+    # atan2 returns -pi for (negative, -0.0); the convention here is (-pi, pi].
+    theta = np.where(theta == -np.pi, np.pi, theta)
+    fields = (x, y, theta, speed, omega, v_dot, omega_dot)
+    if x.ndim == 0:
+        return Reference(*(float(f) for f in fields))
+    return Reference(*(np.array(f) for f in fields))
+
+
+def _from_complex(z, dz, ddz, dddz):
+    """:func:`reference_from_derivatives` for a position written as z = x + iy."""
+    return reference_from_derivatives(
+        np.real(z), np.imag(z), np.real(dz), np.imag(dz),
+        np.real(ddz), np.imag(ddz), np.real(dddz), np.imag(dddz))
+
+
+def _complex(point):
+    return complex(point[0], point[1])
+
+
+@dataclasses.dataclass(frozen=True)
+class RoseConfig(Validated):
+    """Three-petalled rose of the paper (κ1 = petal_length, κ2 = angular_rate)."""
+
+    petal_length: float = spec('petal length κ1 [m]', 3.0, lo=0.0, lo_open=True)
+    angular_rate: float = spec('polar angle rate κ2 [rad/s]', math.pi / 45.0,
+                               lo=0.0, lo_open=True)
+    petal_factor: int = spec('k in r = κ1 cos(k φ), the 3 of cos(3κ2 t)', 3, kind=int, lo=1)
+
+
+class Rose:
+    """x_r = κ1 cos(kκ2 t) cos(κ2 t), y_r = κ1 cos(kκ2 t) sin(κ2 t), k = 3 in the paper.
+
+    The paper also states a constant ω_r = π/16; that is not this curve's angular velocity, so
+    the exact ω_r = (ẋÿ − ẏẍ)/v_r² is used instead. With the paper's values it ranges over
+    about 0.14..0.70 rad/s while v_r ranges over κ1κ2·[1, 3] ≈ 0.21..0.63 m/s; the curve starts
+    at (κ1, 0) heading +y and closes after π/κ2 = 45 s.
+    """
+
+    def __init__(self, config: RoseConfig):
+        self.config = config
+
+    def sample(self, t):
+        """Reference at time ``t`` [s] (float or array)."""
+        c = self.config
+        # cos(kφ) e^{iφ} = (e^{i(k+1)φ} + e^{-i(k-1)φ}) / 2: two rotating phasors, so every
+        # derivative is a multiplication by the phasor's i·rate.
+        rates = np.array([c.petal_factor + 1, -(c.petal_factor - 1)]) * c.angular_rate
+        phasors = 0.5 * c.petal_length * np.exp(1j * np.multiply.outer(t, rates))
+        z = [np.sum(phasors * (1j * rates) ** n, axis=-1) for n in range(4)]
+        return _from_complex(*z)
+
+
+@dataclasses.dataclass(frozen=True)
+class CircleConfig(Validated):
+    """Counter-clockwise circle starting at angle 0 (the point center + [radius, 0])."""
+
+    radius: float = spec('circle radius [m]', 2.0, lo=0.0, lo_open=True)
+    speed: float = spec('constant linear speed v_r [m/s]', 0.5, lo=0.0, lo_open=True)
+    center: tuple = spec('circle center [x, y] [m]', (0.0, 0.0), length=2)
+
+
+class Circle:
+    """z_r = center + radius·exp(i (speed/radius) t); ω_r = speed/radius."""
+
+    def __init__(self, config: CircleConfig):
+        self.config = config
+
+    def sample(self, t):
+        """Reference at time ``t`` [s] (float or array)."""
+        c = self.config
+        rate = c.speed / c.radius
+        z = c.radius * np.exp(1j * rate * np.asarray(t, dtype=float))
+        return _from_complex(_complex(c.center) + z, 1j * rate * z, -rate ** 2 * z,
+                             -1j * rate ** 3 * z)
+
+
+@dataclasses.dataclass(frozen=True)
+class LemniscateConfig(Validated):
+    """Figure-eight of Gerono, one loop of the eight per half period."""
+
+    size: float = spec('half width a of the eight [m]', 2.0, lo=0.0, lo_open=True)
+    period: float = spec('time for the whole eight [s]', 40.0, lo=0.0, lo_open=True)
+    center: tuple = spec('crossing point [x, y] [m]', (0.0, 0.0), length=2)
+
+
+class Lemniscate:
+    """x_r = cx + a sin(wt), y_r = cy + a sin(wt) cos(wt), w = 2π/period.
+
+    ẋ = a w cos(wt) and ẏ = a w cos(2wt) never vanish together, so v_r > 0 throughout.
+    """
+
+    def __init__(self, config: LemniscateConfig):
+        self.config = config
+
+    def sample(self, t):
+        """Reference at time ``t`` [s] (float or array)."""
+        c = self.config
+        a, w = c.size, 2.0 * np.pi / c.period
+        phase = w * np.asarray(t, dtype=float)
+        s1, c1, s2, c2 = np.sin(phase), np.cos(phase), np.sin(2 * phase), np.cos(2 * phase)
+        return reference_from_derivatives(
+            c.center[0] + a * s1, c.center[1] + 0.5 * a * s2,
+            a * w * c1, a * w * c2,
+            -a * w ** 2 * s1, -2.0 * a * w ** 2 * s2,
+            -a * w ** 3 * c1, -4.0 * a * w ** 3 * c2)
+
+
+@dataclasses.dataclass(frozen=True)
+class LineConfig(Validated):
+    """Straight line at constant speed."""
+
+    start: tuple = spec('position at t = 0 [x, y] [m]', (0.0, 0.0), length=2)
+    heading: float = spec('direction of travel θ_r [rad]', 0.0)
+    speed: float = spec('constant linear speed v_r [m/s]', 0.5, lo=0.0, lo_open=True)
+
+
+class Line:
+    """z_r = start + speed·t·exp(i heading); ω_r = 0."""
+
+    def __init__(self, config: LineConfig):
+        self.config = config
+
+    def sample(self, t):
+        """Reference at time ``t`` [s] (float or array)."""
+        c = self.config
+        velocity = c.speed * np.exp(1j * c.heading)
+        t = np.asarray(t, dtype=float)
+        return _from_complex(_complex(c.start) + velocity * t, velocity, 0j, 0j)
+
+
+@dataclasses.dataclass(frozen=True)
+class RightAngleConfig(Validated):
+    """Right-angled road (paper's Ref. 24): +x leg, 90° left arc, +y leg."""
+
+    start: tuple = spec('position at t = 0 [x, y] [m]', (0.0, 0.0), length=2)
+    leg_length: float = spec('length of each straight leg [m]', 5.0, lo=0.0, lo_open=True)
+    corner_radius: float = spec('radius of the corner arc [m]', 1.0, lo=0.0, lo_open=True)
+    speed: float = spec('constant linear speed v_r [m/s]', 0.5, lo=0.0, lo_open=True)
+
+
+class RightAngle:
+    """Straight along +x for leg_length, quarter circle to the left, then straight along +y.
+
+    Travelled at constant speed; the path continues straight along +y after the second leg
+    (and along the first leg's line for t < 0), so it is defined for every t. Position and
+    heading are continuous; ω_r steps between 0 and speed/corner_radius at the two joins.
+    """
+
+    def __init__(self, config: RightAngleConfig):
+        self.config = config
+
+    def joins(self):
+        """Times [s] at which the arc starts and ends."""
+        c = self.config
+        return (c.leg_length / c.speed,
+                (c.leg_length + 0.5 * np.pi * c.corner_radius) / c.speed)
+
+    def sample(self, t):
+        """Reference at time ``t`` [s] (float or array)."""
+        c = self.config
+        v, radius = c.speed, c.corner_radius
+        s = v * np.asarray(t, dtype=float)
+        corner = _complex(c.start) + c.leg_length
+        arc_end = c.leg_length + 0.5 * np.pi * radius
+        on_first, on_arc = s < c.leg_length, (s >= c.leg_length) & (s < arc_end)
+        # Arc: center corner + i·radius, angle from -π/2 to 0, so z - center = -i·radius·e^{iψ}.
+        psi = (s - c.leg_length) / radius
+        arm = -1j * radius * np.exp(1j * psi)
+        rate = v / radius
+        z = np.select([on_first, on_arc],
+                      [corner + (s - c.leg_length), corner + 1j * radius + arm],
+                      corner + radius + 1j * (radius + s - arc_end))
+        dz = np.select([on_first, on_arc], [v + 0j, 1j * rate * arm], 1j * v)
+        ddz = np.where(on_arc, -rate ** 2 * arm, 0j)
+        dddz = np.where(on_arc, -1j * rate ** 3 * arm, 0j)
+        return _from_complex(z, dz, ddz, dddz)
+
+
+TRAJECTORIES = {'rose': Rose, 'circle': Circle, 'lemniscate': Lemniscate, 'line': Line,
+                'right_angle': RightAngle}
+
+
+@dataclasses.dataclass(frozen=True)
+class TrajectoryConfig(Validated):
+    """Which reference trajectory to follow; every shape keeps its own sub-config."""
+
+    name: str = spec('reference trajectory', 'rose', kind=str, choices=tuple(TRAJECTORIES))
+    rose: RoseConfig = dataclasses.field(default_factory=RoseConfig)
+    circle: CircleConfig = dataclasses.field(default_factory=CircleConfig)
+    lemniscate: LemniscateConfig = dataclasses.field(default_factory=LemniscateConfig)
+    line: LineConfig = dataclasses.field(default_factory=LineConfig)
+    right_angle: RightAngleConfig = dataclasses.field(default_factory=RightAngleConfig)
+
+
+def make_trajectory(config: TrajectoryConfig):
+    """Return the trajectory object selected by ``config.name``."""
+    return TRAJECTORIES[config.name](getattr(config, config.name))
+
+
+def pose_error(reference, pose):
+    """Pose error q_r − q = [x_r − x, y_r − y, wrap(θ_r − θ)], shape (..., 3).
+
+    ``reference`` is a :class:`Reference` or a (..., 3) array ``[x_r, y_r, θ_r]``; ``pose`` is
+    (..., 3).
+    """
+    if isinstance(reference, Reference):
+        reference = np.stack(np.broadcast_arrays(reference.x, reference.y, reference.theta),
+                             axis=-1)
+    difference = np.asarray(reference, dtype=float) - np.asarray(pose, dtype=float)
+    difference[..., 2] = wrap_angle(difference[..., 2])
+    return difference

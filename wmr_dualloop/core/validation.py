@@ -1,0 +1,124 @@
+"""Checks shared by the configuration dataclasses.
+
+Every check raises :class:`ConfigError` naming the field, the offending value and the allowed
+range, so that a bad YAML value or ROS parameter fails at start-up with one readable line.
+"""
+
+import dataclasses
+import math
+from collections.abc import Sequence
+
+from .errors import ConfigError
+
+
+def _describe(lo, hi, lo_open, hi_open):
+    left = '(' if lo_open else '['
+    right = ')' if hi_open else ']'
+    lo_text = '-inf' if lo is None else f'{lo:g}'
+    hi_text = 'inf' if hi is None else f'{hi:g}'
+    return f'{left}{lo_text}, {hi_text}{right}'
+
+
+def check_number(name, value, lo=None, hi=None, lo_open=False, hi_open=False):
+    """Return ``value`` as a float after checking it is finite and inside the given range."""
+    allowed = _describe(lo, hi, lo_open, hi_open)
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(f'{name}={value!r}: expected a number in {allowed}')
+    value = float(value)
+    if not math.isfinite(value):
+        raise ConfigError(f'{name}={value!r}: expected a finite number in {allowed}')
+    below = lo is not None and (value <= lo if lo_open else value < lo)
+    above = hi is not None and (value >= hi if hi_open else value > hi)
+    if below or above:
+        raise ConfigError(f'{name}={value!r}: out of range, allowed {allowed}')
+    return value
+
+
+def check_int(name, value, lo=None, hi=None):
+    """Return ``value`` after checking it is an integer inside ``[lo, hi]``."""
+    allowed = _describe(lo, hi, False, False)
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ConfigError(f'{name}={value!r}: expected an integer in {allowed}')
+    if (lo is not None and value < lo) or (hi is not None and value > hi):
+        raise ConfigError(f'{name}={value!r}: out of range, allowed {allowed}')
+    return value
+
+
+def check_choice(name, value, choices):
+    """Return ``value`` after checking it is one of ``choices``."""
+    if value not in choices:
+        raise ConfigError(f'{name}={value!r}: expected one of {", ".join(map(str, choices))}')
+    return value
+
+
+def check_vector(name, value, length, lo=None, hi=None, lo_open=False, hi_open=False):
+    """Return ``value`` as a tuple of ``length`` floats, each checked like ``check_number``."""
+    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence) \
+            or len(value) != length:
+        raise ConfigError(f'{name}={value!r}: expected a list of {length} numbers')
+    return tuple(check_number(f'{name}[{i}]', v, lo, hi, lo_open, hi_open)
+                 for i, v in enumerate(value))
+
+
+class Spec:
+    """What a configuration field holds: its meaning, type and allowed range.
+
+    The same record validates the dataclass (``check_fields``) and, in the ROS layer, becomes
+    the parameter descriptor (description, range, read-only unless ``live``).
+    """
+
+    __slots__ = ('doc', 'kind', 'lo', 'hi', 'lo_open', 'hi_open', 'choices', 'length', 'live')
+
+    def __init__(self, doc, kind, lo, hi, lo_open, hi_open, choices, length, live):
+        self.doc, self.kind, self.lo, self.hi = doc, kind, lo, hi
+        self.lo_open, self.hi_open, self.choices = lo_open, hi_open, choices
+        self.length, self.live = length, live
+
+    def allowed(self):
+        """The allowed values as text, for messages and descriptors."""
+        if self.choices is not None:
+            return 'one of ' + ', '.join(map(str, self.choices))
+        return _describe(self.lo, self.hi, self.lo_open, self.hi_open)
+
+    def check(self, name, value):
+        """Return ``value`` converted to the field's type, or raise ConfigError."""
+        if self.choices is not None:
+            return check_choice(name, value, self.choices)
+        if self.kind is bool:
+            if not isinstance(value, bool):
+                raise ConfigError(f'{name}={value!r}: expected true or false')
+            return value
+        if self.kind is str:
+            if not isinstance(value, str) or not value:
+                raise ConfigError(f'{name}={value!r}: expected a non-empty string')
+            return value
+        if self.kind is int:
+            return check_int(name, value, self.lo, self.hi)
+        if self.length is not None:
+            return check_vector(name, value, self.length, self.lo, self.hi,
+                                self.lo_open, self.hi_open)
+        return check_number(name, value, self.lo, self.hi, self.lo_open, self.hi_open)
+
+
+def spec(doc, default=dataclasses.MISSING, *, kind=float, lo=None, hi=None, lo_open=False,
+         hi_open=False, choices=None, length=None, live=False):
+    """A dataclass field carrying a :class:`Spec`; without ``default`` the field is required."""
+    record = Spec(doc, kind, lo, hi, lo_open, hi_open, choices, length, live)
+    return dataclasses.field(default=default, metadata={'spec': record})
+
+
+def check_fields(instance, prefix=''):
+    """Validate and normalise every ``spec`` field of a frozen dataclass in place."""
+    for f in dataclasses.fields(instance):
+        record = f.metadata.get('spec')
+        if record is None:
+            continue
+        value = record.check(prefix + f.name, getattr(instance, f.name))
+        object.__setattr__(instance, f.name, value)
+
+
+class Validated:
+    """Mixin for frozen config dataclasses: checks every field at construction."""
+
+    def __post_init__(self):
+        check_fields(self)
