@@ -67,20 +67,20 @@ class ForceController:
         gains = model.input_gains
         self.observer = ExtendedStateObserver(config.eso, gains)
         self.sliding = SlidingModeController(config.aismc, gains)
-        self.started = False
+        self.reset()
 
     def reset(self):
         """Forget all state; the next :meth:`step` initialises from its measurement."""
         self.started = False
+        self._ramp = None
         self.sliding.reset()
 
     def set_command(self, t, command):
-        """A new desired velocity ``[v_c, omega_c]`` valid from ``t``."""
-        if self.started:
-            held, _ = self._shaped(t)
-        else:
-            held = np.asarray(command, dtype=float)
-        self._ramp = (float(t), held, np.asarray(command, dtype=float))
+        """A new desired velocity ``[v_c, omega_c]`` valid from ``t``; the first one is taken
+        as it is, later ones are ramped to from the value held at ``t``."""
+        command = np.asarray(command, dtype=float)
+        held = command if self._ramp is None else self._shaped(t)[0]
+        self._ramp = (float(t), held, command)
 
     def _shaped(self, t):
         t0, start, target = self._ramp

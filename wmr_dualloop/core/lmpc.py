@@ -164,6 +164,8 @@ class PredictiveController:
         self._g = np.vstack([rows, -rows])
         self._weights = np.tile(np.asarray(config.state_weights), horizon)
         self._hessian_reg = config.input_weight * np.eye(2 * n)
+        self._eta_max = np.tile(config.velocity_bounds, (steps, 1))
+        self._d_max = np.tile(config.increment_bounds, (steps, 1))
         self.solver = QpSolver(config.solver, config.unconstrained_shortcut)
 
     @property
@@ -172,44 +174,64 @@ class PredictiveController:
         return self._n
 
     def prediction(self, error, known_input, window: ReferenceWindow):
-        """Return ``(P, F)``: ``q~(k+m) = F[m] + P[m] @ mu`` for m = 1 .. N_p.
+        """Return ``(P, F)``: ``q~(k+m) = F[m] + P[m] @ [mu; 1]`` for m = 1 .. N_p.
 
-        ``known_input`` (N_p, 2) is the input the model sees besides the increments.
+        ``known_input`` (N_p, 2) is the input the model sees besides the increments; its
+        response is the last column of ``P`` (shape ``(N_p, 3, 2N + 1)``).
         """
         cfg = self.config
         h = cfg.period
-        horizon = cfg.prediction_horizon
         theta, v = window.theta, window.v
         if cfg.discretisation == 'midpoint':
             # Half a period on: the average of each sample and the next, the heading through
             # its wrapped difference.
-            theta = theta[1:-1] + 0.5 * wrap_angle(np.diff(theta[1:]))
+            theta = theta[1:-1] + 0.5 * wrap_angle(theta[2:] - theta[1:-1])
             v = 0.5 * (v[1:-1] + v[2:])
         else:
             theta, v = theta[1:-1], v[1:-1]
         if cfg.linearisation == 'frozen':
-            theta, v = np.full(horizon, theta[0]), np.full(horizon, v[0])
+            theta, v = np.full_like(theta, theta[0]), np.full_like(v, v[0])
         cos, sin = np.cos(theta), np.sin(theta)
         # C_a(m) = sum_{l<m} a_l with a = -v_r sin(th_r), b = v_r cos(th_r) (column 3 of A).
-        cum_a = np.concatenate(([0.0], np.cumsum(-v * sin)))
-        cum_b = np.concatenate(([0.0], np.cumsum(v * cos)))
+        cum_a = np.cumsum(-v * sin)
+        cum_b = np.cumsum(v * cos)
         lc = self._lc_model.copy()
         lc[:, :, -1] = known_input
         lc_v, lc_w = lc[:, 0, :], lc[:, 1, :]
-        s_v_x = np.cumsum(cos[:, None] * lc_v, axis=0)
-        s_v_y = np.cumsum(sin[:, None] * lc_v, axis=0)
-        s_w = np.cumsum(lc_w, axis=0)
-        t_a = np.cumsum(cum_a[1:, None] * lc_w, axis=0)
-        t_b = np.cumsum(cum_b[1:, None] * lc_w, axis=0)
-        p = np.empty((horizon, 3, lc_v.shape[1]))
-        p[:, 0] = h * s_v_x + h * h * (cum_a[1:, None] * s_w - t_a)
-        p[:, 1] = h * s_v_y + h * h * (cum_b[1:, None] * s_w - t_b)
+        # One cumulative sum over the horizon gives all five running sums the products of
+        # A_h collapse to (module docstring).
+        terms = np.stack([cos[:, None] * lc_v, sin[:, None] * lc_v, lc_w,
+                          cum_a[:, None] * lc_w, cum_b[:, None] * lc_w], axis=1)
+        sums = np.cumsum(terms, axis=0)
+        s_w = sums[:, 2]
+        p = np.empty((len(theta), 3, lc.shape[2]))
+        p[:, 0] = h * sums[:, 0] + h * h * (cum_a[:, None] * s_w - sums[:, 3])
+        p[:, 1] = h * sums[:, 1] + h * h * (cum_b[:, None] * s_w - sums[:, 4])
         p[:, 2] = h * s_w
-        free = np.empty((horizon, 3))
-        free[:, 0] = error[0] + h * cum_a[1:] * error[2]
-        free[:, 1] = error[1] + h * cum_b[1:] * error[2]
+        free = np.empty((len(theta), 3))
+        free[:, 0] = error[0] + h * cum_a * error[2]
+        free[:, 1] = error[1] + h * cum_b * error[2]
         free[:, 2] = error[2]
         return p, free
+
+    def cost_matrices(self, error, previous_feedback, window: ReferenceWindow):
+        """Return ``(H, g, c, P, F)`` with ``J(mu) = mu^T H mu + 2 g^T mu + c`` (eqs. 24-25:
+        H = Omega, g = Upsilon x(k)) and the predicted errors ``F + P mu`` (N_p x 3)."""
+        cfg = self.config
+        n = self._n
+        reference = np.column_stack([window.v, window.omega])
+        known = np.broadcast_to(previous_feedback, (cfg.prediction_horizon, 2))
+        if cfg.discretisation == 'midpoint':
+            known = known + 0.5 * (reference[2:] - reference[1:-1])
+        if self._ramp_share:
+            known = known + self._ramp_share * (reference[1:-1] - reference[:-2])
+        p_full, free = self.prediction(np.asarray(error, float), known, window)
+        free = free + p_full[:, :, n]
+        p = p_full[:, :, :n].reshape(-1, n)
+        free_flat = free.reshape(-1)
+        pw = p.T * self._weights
+        constant = float(free_flat @ (self._weights * free_flat))
+        return pw @ p + self._hessian_reg, pw @ free_flat, constant, p_full[:, :, :n], free
 
     def solve(self, error, previous_feedback, window: ReferenceWindow):
         """Solve at step k for ``error`` q~(k) and ``previous_feedback`` eta~(k-1).
@@ -219,34 +241,22 @@ class PredictiveController:
         start = time.perf_counter()
         cfg = self.config
         n = self._n
-        known = np.broadcast_to(previous_feedback, (cfg.prediction_horizon, 2))
-        reference = np.column_stack([window.v, window.omega])
-        if cfg.discretisation == 'midpoint':
-            known = known + 0.5 * np.diff(reference[1:], axis=0)
-        if self._ramp_share:
-            known = known + self._ramp_share * np.diff(reference[:-1], axis=0)
-        p_full, free = self.prediction(np.asarray(error, float), known, window)
-        free = free + p_full[:, :, n]
-        p = p_full[:, :, :n].reshape(-1, n)
-        free_flat = free.reshape(-1)
-        pw = p.T * self._weights
-        hessian = pw @ p + self._hessian_reg
-        gradient = pw @ free_flat
+        previous_feedback = np.asarray(previous_feedback, float)
+        hessian, gradient, constant, p, free = self.cost_matrices(error, previous_feedback,
+                                                                  window)
         lower, upper = self._bounds(previous_feedback, window)
         a = b = None
         if cfg.terminal_constraint:
-            last = self._lc[-1, :, :n]
-            a = np.vstack([p_full[-1, :, :n], last])
+            a = np.vstack([p[-1], self._lc[-1, :, :n]])
             b = -np.concatenate([free[-1], previous_feedback])
         result = self.solver.solve(2.0 * hessian, 2.0 * gradient, self._g,
                                    np.concatenate([upper, -lower]), a, b)
         mu = result.x
-        predicted = free + (p @ mu).reshape(-1, 3)
+        predicted = free + p @ mu
         feedback = previous_feedback + self._lc[:, :, :n] @ mu
-        increments = np.diff(np.vstack([previous_feedback, feedback]), axis=0)
-        cost = float(np.sum(self._weights * (predicted.reshape(-1) ** 2))
-                     + cfg.input_weight * mu @ mu)
-        commands = reference[1:-1] - feedback
+        increments = feedback - np.vstack([previous_feedback, feedback[:-1]])
+        cost = float(mu @ hessian @ mu + 2.0 * gradient @ mu + constant)
+        commands = np.column_stack([window.v[1:-1], window.omega[1:-1]]) - feedback
         return Plan(increments, feedback, commands, np.vstack([error, predicted]), mu, cost,
                     result.method, time.perf_counter() - start)
 
@@ -254,17 +264,16 @@ class PredictiveController:
         """Bounds on ``[Delta eta~(m); change of eta~ since k-1]`` for the constrained steps."""
         cfg = self.config
         steps = cfg.constrained_steps
-        eta_max = np.tile(cfg.velocity_bounds, (steps, 1))
-        d_max = np.tile(cfg.increment_bounds, (steps, 1))
+        eta_max, d_max = self._eta_max, self._d_max
         if cfg.constraint_on == 'feedback':
             inc_lo, inc_hi = -d_max, d_max
             val_lo = -eta_max - previous_feedback
             val_hi = eta_max - previous_feedback
         else:
-            reference = np.column_stack([window.v, window.omega])
-            d_ref = np.diff(reference[:-1], axis=0)[:steps]
+            reference = np.column_stack([window.v[:steps + 1], window.omega[:steps + 1]])
+            d_ref = reference[1:] - reference[:-1]
             inc_lo, inc_hi = d_ref - d_max, d_ref + d_max
-            offset = reference[1:steps + 1] - previous_feedback
+            offset = reference[1:] - previous_feedback
             val_lo, val_hi = offset - eta_max, offset + eta_max
         lower = np.concatenate([inc_lo.reshape(-1), val_lo.reshape(-1)])
         upper = np.concatenate([inc_hi.reshape(-1), val_hi.reshape(-1)])

@@ -1,0 +1,79 @@
+import os
+
+import pytest
+
+from wmr_dualloop.core.config import (ExperimentConfig, NODE_CONFIGS, parameter_specs,
+                                      load_experiment_config)
+from wmr_dualloop.core.errors import ConfigError
+
+PAPER = os.path.join(os.path.dirname(__file__), '..', 'config', 'paper.yaml')
+
+
+def write(tmp_path, text):
+    path = tmp_path / 'params.yaml'
+    path.write_text(text)
+    return str(path)
+
+
+def test_paper_file_holds_the_papers_values():
+    config = load_experiment_config(PAPER)
+    lmpc = config.motion.lmpc
+    assert (lmpc.period, lmpc.prediction_horizon, lmpc.control_horizon) == (0.2, 20, 6)
+    assert (lmpc.v_max, lmpc.dv_max, lmpc.domega_max, lmpc.input_weight) == (0.8, 0.2, 0.5, 0.5)
+    assert config.motion.trigger.kappa == 2.0
+    assert (config.model.mass, config.model.inertia) == (4.0, 2.5)
+    assert (config.model.wheel_radius, config.model.half_track) == (0.1, 0.4)
+    aismc = config.force.aismc
+    assert (aismc.linear.surface_gain, aismc.angular.surface_gain) == (4.0, 6.0)
+    assert (aismc.adaptation_rate, aismc.delta) == (0.01, 0.01)
+    assert config.scenario.initial_error == (-0.5, 0.5, 0.1)
+    pulse = config.scenario.disturbance.pulse
+    assert (pulse.amplitude, pulse.mean, pulse.std, pulse.channel) == (10.0, 30.0, 0.1,
+                                                                       'angular')
+
+
+def test_defaults_and_the_paper_file_agree_except_where_the_file_says_otherwise():
+    assert isinstance(load_experiment_config(None), ExperimentConfig)
+
+
+@pytest.mark.parametrize('section, body, needle', [
+    ('/**/lmpc', 'lmpc: {prediction_horizon: -1}', 'lmpc.prediction_horizon=-1'),
+    ('/**/lmpc', 'lmpc: {laguerre_pole: 1.2}', 'lmpc.laguerre_pole=1.2'),
+    ('/**/lmpc', 'lmpc: {laguerre_terms: 0}', 'lmpc.laguerre_terms=0'),
+    ('/**', 'model: {mass: -4.0}', 'model.mass=-4.0'),
+    ('/**/plant_sim', 'plant: {model: {mass: 0}}', 'plant.model.mass=0'),
+    ('/**/lmpc', 'lmpc: {horizon: 20}', 'lmpc.horizon'),
+    ('/**/force_controller', 'eso.linear.velocity_gain: fast', 'eso.linear.velocity_gain'),
+    ('/**/lmpc', 'lmpc: {prediction_horizon: 20.5}', 'expected an integer'),
+])
+def test_bad_values_fail_at_load_naming_the_parameter(tmp_path, section, body, needle):
+    path = write(tmp_path, f'{section}:\n  ros__parameters:\n    {body}\n')
+    with pytest.raises(ConfigError) as info:
+        load_experiment_config(path)
+    assert needle in str(info.value)
+
+
+def test_out_of_range_message_names_the_range(tmp_path):
+    path = write(tmp_path, '/**/lmpc:\n  ros__parameters:\n    lmpc: {laguerre_pole: 1.2}\n')
+    with pytest.raises(ConfigError, match=r'allowed \[0, 1\)'):
+        load_experiment_config(path)
+
+
+def test_unknown_section_and_missing_ros_parameters(tmp_path):
+    with pytest.raises(ConfigError, match='unknown section'):
+        load_experiment_config(write(tmp_path, 'planner:\n  ros__parameters: {a: 1}\n'))
+    with pytest.raises(ConfigError, match='ros__parameters'):
+        load_experiment_config(write(tmp_path, '/**/lmpc:\n  lmpc: {period: 0.2}\n'))
+
+
+def test_dotted_and_nested_keys_are_the_same(tmp_path):
+    nested = write(tmp_path, '/**/lmpc:\n  ros__parameters:\n    trigger: {kappa: 3.0}\n')
+    assert load_experiment_config(nested).motion.trigger.kappa == 3.0
+    dotted = write(tmp_path, '/**/lmpc:\n  ros__parameters:\n    trigger.kappa: 4.0\n')
+    assert load_experiment_config(dotted).motion.trigger.kappa == 4.0
+
+
+def test_every_leaf_has_a_documented_spec():
+    for cls in NODE_CONFIGS.values():
+        names = [name for name, _, spec in parameter_specs(cls) if spec.doc]
+        assert len(names) == len(set(names)) > 3

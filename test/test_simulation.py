@@ -1,0 +1,66 @@
+import dataclasses
+import os
+
+import numpy as np
+import pytest
+
+from wmr_dualloop.core.config import load_experiment_config
+from wmr_dualloop.core.errors import ConfigError
+from wmr_dualloop.core.metrics import compute_metrics
+from wmr_dualloop.core.simulation import run_experiment
+
+PAPER = os.path.join(os.path.dirname(__file__), '..', 'config', 'paper.yaml')
+
+
+@pytest.fixture(scope='module')
+def paper_run():
+    config = load_experiment_config(PAPER)
+    return config, run_experiment(config, 8.0)
+
+
+def test_paper_scenario_converges_within_its_torque_bound(paper_run):
+    config, trace = paper_run
+    metrics = compute_metrics(trace, window=(6.0, 8.0))
+    assert metrics['convergence_time_s'] <= 3.0
+    assert metrics['rms_position_error_m'] < 0.01
+    assert metrics['max_abs_torque_nm'] <= config.force.torque_limit
+    assert trace.position_error()[0] == pytest.approx(np.hypot(0.5, 0.5))
+
+
+def test_commands_never_leave_their_bounds(paper_run):
+    config, trace = paper_run
+    lmpc = config.motion.lmpc
+    commands = trace.outer_command
+    assert np.all(np.abs(commands) <= lmpc.velocity_bounds + 1e-7)
+    steps = np.abs(np.diff(np.vstack([[0.0, 0.0], commands]), axis=0))
+    assert np.all(steps <= lmpc.increment_bounds + 1e-7)
+    assert np.abs(commands[:, 0]).max() == pytest.approx(lmpc.v_max, abs=1e-6)  # bound active
+
+
+def test_the_trigger_skips_solves(paper_run):
+    _, trace = paper_run
+    assert 0 < np.count_nonzero(trace.solved) < 0.5 * trace.solved.size
+    assert trace.solved[0]
+
+
+def test_runs_are_deterministic():
+    config = load_experiment_config(PAPER)
+    a, b = (run_experiment(config, 1.0) for _ in range(2))
+    np.testing.assert_array_equal(a.state, b.state)
+
+
+def test_command_delay_shifts_the_command():
+    config = load_experiment_config(PAPER)
+    delayed = dataclasses.replace(config, timing=dataclasses.replace(config.timing,
+                                                                     command_delay=0.05))
+    base, late = run_experiment(config, 1.0), run_experiment(delayed, 1.0)
+    # The first command comes from the same initial state; delayed, its ramp starts 5 inner
+    # periods later.
+    np.testing.assert_allclose(late.outer_command[0], base.outer_command[0])
+    np.testing.assert_allclose(late.command[5:15], base.command[0:10], atol=1e-12)
+    assert not np.allclose(late.command[1:6], base.command[1:6])
+
+
+def test_outer_period_must_be_a_multiple_of_the_inner_period():
+    with pytest.raises(ConfigError, match='inner_period'):
+        load_experiment_config(None, {'shared': {'timing': {'inner_period': 0.03}}})

@@ -1,0 +1,69 @@
+import math
+
+import numpy as np
+import pytest
+
+from wmr_dualloop.core.lmpc import LmpcConfig
+from wmr_dualloop.core.motion_controller import MotionConfig, MotionController
+from wmr_dualloop.core.trajectories import Line, LineConfig
+from wmr_dualloop.core.trigger import (DEVIATION, EXHAUSTED, PERIODIC, SolutionCondition,
+                                       TriggerConfig)
+
+
+def condition(kappa=2.0, rho=0.01):
+    return SolutionCondition(TriggerConfig(kappa=kappa, mismatch_bound=rho), 0.2, 6, 0.8, 0.3,
+                             0.4)
+
+
+def test_speed_bound_is_the_papers_varpi():
+    assert condition().speed_bound == pytest.approx(math.sqrt(2 * (0.8 ** 2 + 0.16 * 0.09)))
+
+
+def test_threshold_is_the_gronwall_band_scaled_by_kappa():
+    c = condition(kappa=2.0, rho=0.01)
+    varpi = c.speed_bound
+    for steps in (1, 3, 5):
+        expected = 2.0 * 0.01 / varpi * (math.exp(varpi * 0.2 * steps) - 1)
+        assert c.threshold(steps) == pytest.approx(expected)
+    assert c.threshold(2) > c.threshold(1) > 0
+
+
+def test_reasons():
+    c = condition()
+    assert c.reason(6, 0.0) == EXHAUSTED
+    assert c.reason(2, 0.0) is None
+    assert c.reason(2, c.threshold(2) * 1.01) == DEVIATION
+    assert condition(kappa=0.0).reason(1, 0.0) == PERIODIC
+
+
+def run_motion(kappa, pose_noise):
+    """Outer loop alone on a line, the robot following each command exactly (kinematics)
+    plus a pose perturbation every step: returns (solves, steps_since_solve history)."""
+    trajectory = Line(LineConfig(speed=0.5))
+    config = MotionConfig(lmpc=LmpcConfig(solver='quadprog'),
+                          trigger=TriggerConfig(kappa=kappa))
+    motion = MotionController(config, trajectory, half_track=0.4)
+    pose = np.array([0.1, -0.2, 0.05])
+    rng = np.random.default_rng(0)
+    history = []
+    for k in range(60):
+        out = motion.step(0.2 * k, pose)
+        v, w = out.command
+        pose = pose + 0.2 * np.array([v * np.cos(pose[2] + 0.1 * w), v * np.sin(pose[2] + 0.1 * w),
+                                      w]) + rng.normal(0, pose_noise, 3)
+        history.append(out.steps_since_solve)
+    return motion.solves, history
+
+
+def test_kappa_zero_solves_every_step_and_kappa_two_skips():
+    assert run_motion(0.0, 0.0)[0] == 60
+    solves, history = run_motion(2.0, 0.0)
+    assert solves < 20
+    assert max(history) == 5          # the stored sequence is used up after N_c = 6 steps
+
+
+def test_perturbations_make_the_condition_fire():
+    quiet, _ = run_motion(2.0, 0.0)
+    noisy, history = run_motion(2.0, 0.01)
+    assert noisy > quiet
+    assert 0 in history[1:]

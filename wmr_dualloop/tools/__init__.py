@@ -1,0 +1,1 @@
+"""Command-line tools: experiment, benchmark, launcher, recorder and analysis."""
