@@ -62,8 +62,8 @@ def test_many_laguerre_terms_approach_the_unconstrained_full_horizon_mpc():
     reference = MpcController(LmpcConfig(**common)).solve(ERROR, PREVIOUS, window)
     gaps = []
     for terms in (2, 4, 8, 16):
-        plan = LmpcController(LmpcConfig(laguerre_terms=terms, laguerre_pole=0.7,
-                                          **common)).solve(ERROR, PREVIOUS, window)
+        config = LmpcConfig(laguerre_terms=terms, laguerre_pole=0.7, **common)
+        plan = LmpcController(config).solve(ERROR, PREVIOUS, window)
         gaps.append(plan.cost - reference.cost)
     assert all(g >= -1e-9 for g in gaps)   # the full MPC is the best a basis can reach
     assert gaps == sorted(gaps, reverse=True)

@@ -95,17 +95,29 @@ class ExtendedStateObserver:
         if count == 0:
             return self.estimate.copy()
         dt = elapsed / count
-        beta_a = np.array([cfg.linear.velocity_gain, cfg.angular.velocity_gain])
-        beta_b = np.array([cfg.linear.disturbance_gain, cfg.angular.disturbance_gain])
-        drive = self.input_gains * np.asarray(channel_torques, dtype=float)
-        measured = np.asarray(measured_velocity, dtype=float)
-        previous, self._previous = self._previous, measured
-        slope = (measured - previous) / count
-        velocity, disturbance = self.estimate[0::2].copy(), self.estimate[1::2].copy()
-        for i in range(count):
-            e1 = velocity - (previous + i * slope)
-            velocity_rate = disturbance - beta_a * e1 + drive
-            disturbance = disturbance - dt * beta_b * fal(e1, cfg.sigma, cfg.delta)
-            velocity = velocity + dt * velocity_rate
-        self.estimate = np.array([velocity[0], disturbance[0], velocity[1], disturbance[1]])
+        gains = ((cfg.linear.velocity_gain, cfg.linear.disturbance_gain),
+                 (cfg.angular.velocity_gain, cfg.angular.disturbance_gain))
+        measured = [float(m) for m in measured_velocity]
+        previous, self._previous = self._previous, np.array(measured)
+        sigma, delta = cfg.sigma, cfg.delta
+        linear_zone = delta ** (1.0 - sigma)
+        updated = []
+        # Scalar arithmetic: two channels of a few sub-steps are far cheaper in floats than
+        # in numpy's small-array calls, and this runs every inner period.
+        for channel, (beta_a, beta_b) in enumerate(gains):
+            velocity, disturbance = self.estimate[2 * channel:2 * channel + 2].tolist()
+            drive = float(self.input_gains[channel] * channel_torques[channel])
+            start = float(previous[channel])
+            slope = (measured[channel] - start) / count
+            for i in range(count):
+                e1 = velocity - (start + i * slope)
+                if abs(e1) > delta:
+                    shaped = abs(e1) ** sigma * (1.0 if e1 > 0 else -1.0)
+                else:
+                    shaped = e1 / linear_zone
+                velocity_rate = disturbance - beta_a * e1 + drive
+                disturbance -= dt * beta_b * shaped
+                velocity += dt * velocity_rate
+            updated += [velocity, disturbance]
+        self.estimate = np.array(updated)
         return self.estimate.copy()

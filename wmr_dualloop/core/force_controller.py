@@ -15,9 +15,9 @@ command arrives to the new command along the C^1 smoothstep::
 
 with ramp time ``T_r = timing.command_ramp`` (0 gives the raw step). The ramp delays the
 command by T_r / 2 on average; the LMPC's model accounts for it (:mod:`.lmpc`), which is why the
-ramp time is a shared timing parameter rather than the inner loop's alone. The feed-forward derivative
-``eta_c'(t) = (eta_new - eta_0) S'(u) / T_r`` is continuous and zero at both ends, so the
-torque does not jump when a command arrives.
+ramp time is a shared timing parameter rather than the inner loop's alone. The feed-forward
+derivative ``eta_c'(t) = (eta_new - eta_0) S'(u) / T_r`` is continuous and zero at both ends,
+so the torque does not jump when a command arrives.
 """
 
 import dataclasses

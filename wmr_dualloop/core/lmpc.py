@@ -286,4 +286,3 @@ class LmpcController(PredictiveController):
     def __init__(self, config: LmpcConfig, command_ramp=0.0):
         super().__init__(config, laguerre_basis(config.laguerre_pole, config.laguerre_terms,
                                                 config.prediction_horizon), command_ramp)
-

@@ -65,7 +65,8 @@ class MotionController:
         self.predictor = predictor(lmpc, command_ramp)
         self.condition = SolutionCondition(config.trigger, lmpc.period, lmpc.control_horizon,
                                            lmpc.v_max, lmpc.omega_max, half_track)
-        self._offsets = lmpc.period * np.arange(-1, lmpc.prediction_horizon + 1)
+        self._window = lmpc.prediction_horizon + 2
+        self._grid = None
         self.reset()
 
     def reset(self, previous_command=(0.0, 0.0)):
@@ -76,12 +77,33 @@ class MotionController:
         self.solves = 0
         self.failures = 0
 
+    def _reference_window(self, t):
+        """``[x, y, theta, v, omega]`` (5, N_p + 2) of the reference at ``t + h (-1 .. N_p)``.
+
+        Steps usually fall on the grid ``k h``, where consecutive windows share all but one
+        sample: those are sampled in blocks of 256 steps, one vectorised call per block.
+        Off-grid times are sampled directly.
+        """
+        h = self.config.lmpc.period
+        k = round(t / h)
+        if abs(t - k * h) > 1e-9:
+            ref = self.trajectory.sample(t + h * np.arange(-1, self._window - 1))
+            return np.array([ref.x, ref.y, ref.theta, ref.v, ref.omega])
+        first = k - 1
+        start, block = (self._grid if self._grid is not None else (None, None))
+        if start is None or first < start or first + self._window > start + block.shape[1]:
+            start = first
+            ref = self.trajectory.sample(h * np.arange(start, start + 256 + self._window))
+            block = np.array([ref.x, ref.y, ref.theta, ref.v, ref.omega])
+            self._grid = (start, block)
+        return block[:, first - start:first - start + self._window]
+
     def step(self, t, pose):
         """Return the :class:`MotionOutput` for ``pose = [x, y, theta]`` measured at ``t``."""
         start = time.perf_counter()
-        ref = self.trajectory.sample(t + self._offsets)
-        window = ReferenceWindow(ref.theta, ref.v, ref.omega)
-        now = np.array([ref.x[1], ref.y[1], ref.theta[1], ref.v[1], ref.omega[1]])
+        ref = self._reference_window(t)
+        window = ReferenceWindow(ref[2], ref[3], ref[4])
+        now = ref[:, 1].copy()
         error = pose_error(now[:3], np.asarray(pose, float))
         reference_velocity = now[3:]
         steps = self.steps_since_solve + 1
@@ -96,7 +118,7 @@ class MotionController:
             reason = self.condition.reason(steps, deviation)
         solved = False
         if reason is not None:
-            previous_feedback = np.array([ref.v[0], ref.omega[0]]) - self.previous_command
+            previous_feedback = ref[3:, 0] - self.previous_command
             try:
                 self.plan = self.predictor.solve(error, previous_feedback, window)
                 self.steps_since_solve = steps = 0

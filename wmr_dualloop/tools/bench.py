@@ -1,0 +1,207 @@
+"""``wmr-bench``: outer-loop cost per controller and QP backend, and the tracking studies.
+
+    wmr-bench --config config/paper.yaml [--duration 60] [--json FILE]
+
+Everything is measured in one run, side by side, on the same machine state:
+
+1. per outer step wall time (median, p95, total over the run) of MPC (N_c = 6), MPC (N_c = 20),
+   LMPC (N per input) and LMPC with the solution condition, for every installed qpsolvers
+   backend, with the unconstrained shortcut on (the default) and off (every step goes to the
+   backend); the ratios to MPC (N_c = 20);
+2. where an LMPC step's time goes (reference sampling, matrix build, QP);
+3. the headless closed loop's real-time factor;
+4. the solution condition's solves against accuracy over kappa (kappa = 0: every step);
+5. tracking against the inner-loop rate, with the ESO's compensation off, and under the
+   readings of the paper's constraints and ESO gains.
+"""
+
+import argparse
+import dataclasses
+import sys
+import time
+
+import numpy as np
+from tqdm import tqdm
+
+from ..core.config import load_experiment_config
+from ..core.eso import ObserverGains
+from ..core.lmpc import LmpcController, ReferenceWindow
+from ..core.metrics import compute_metrics
+from ..core.qp import available_solvers
+from ..core.simulation import run_experiment
+from .experiment import format_metrics, write_json
+
+VARIANTS = {
+    'mpc_nc6': dict(controller='mpc', lmpc={'control_horizon': 6}),
+    'mpc_nc20': dict(controller='mpc', lmpc={'control_horizon': 20}),
+    'lmpc': dict(controller='lmpc', lmpc={}),
+    'lmpc_triggered': dict(controller='lmpc-triggered', lmpc={}),
+}
+TRACKING_KEYS = ('convergence_time_s', 'rms_position_error_m', 'max_abs_torque_nm',
+                 'eso_max_abs_error_after_8s', 'tracking_cost', 'solves', 'wall_time_s')
+
+
+def replace(config, section, **changes):
+    """``config`` with fields of one of its nested sections replaced (``'motion.lmpc'``)."""
+    parts = section.split('.')
+    objects = [config]
+    for part in parts:
+        objects.append(getattr(objects[-1], part))
+    value = dataclasses.replace(objects[-1], **changes)
+    for obj, part in zip(reversed(objects[:-1]), reversed(parts)):
+        value = dataclasses.replace(obj, **{part: value})
+    return value
+
+
+def variant_config(config, name, solver, shortcut):
+    spec = VARIANTS[name]
+    config = replace(config, 'motion', controller=spec['controller'])
+    return replace(config, 'motion.lmpc', solver=solver, unconstrained_shortcut=shortcut,
+                   **spec['lmpc'])
+
+
+def outer_loop_timing(config, duration, bar):
+    """Section 1: {(variant, solver, shortcut): figures}."""
+    rows = {}
+    for shortcut in (True, False):
+        for solver in available_solvers():
+            for name in VARIANTS:
+                trace = run_experiment(variant_config(config, name, solver, shortcut), duration)
+                steps = trace.step_time * 1e3
+                rows[(name, solver, shortcut)] = {
+                    'median_ms': float(np.median(steps)),
+                    'p95_ms': float(np.percentile(steps, 95)),
+                    'max_ms': float(np.max(steps)),
+                    'total_ms': float(np.sum(steps)),
+                    'solves': int(np.count_nonzero(trace.solved)),
+                    'rms_position_error_m': compute_metrics(trace)['rms_position_error_m'],
+                }
+                bar.update()
+    return rows
+
+
+def step_breakdown(config, repeats=300):
+    """Section 2: median microseconds of the parts of an LMPC step, at the paper's start."""
+    from .experiment import initial_window
+    error, previous, _ = initial_window(config)
+    lmpc = config.motion.lmpc
+    controller = LmpcController(lmpc, config.timing.command_ramp)
+    from ..core.trajectories import make_trajectory
+    trajectory = make_trajectory(config.trajectory)
+    offsets = lmpc.period * np.arange(-1, lmpc.prediction_horizon + 1)
+    parts = {'sample_reference': [], 'build_matrices': [], 'qp_and_sequence': []}
+    for k in range(repeats):
+        t0 = time.perf_counter()
+        ref = trajectory.sample(k * lmpc.period + offsets)
+        window = ReferenceWindow(ref.theta, ref.v, ref.omega)
+        t1 = time.perf_counter()
+        controller.cost_matrices(error * 0.02, previous * 0.0, window)
+        t2 = time.perf_counter()
+        controller.solve(error * 0.02, previous * 0.0, window)
+        t3 = time.perf_counter()
+        parts['sample_reference'].append(t1 - t0)
+        parts['build_matrices'].append(t2 - t1)
+        parts['qp_and_sequence'].append((t3 - t2) - (t2 - t1))
+    return {k: float(np.median(v) * 1e6) for k, v in parts.items()}
+
+
+def tracking(config, duration):
+    """Metrics of one run restricted to the tracking keys."""
+    metrics = compute_metrics(run_experiment(config, duration))
+    return {k: metrics[k] for k in TRACKING_KEYS}
+
+
+def studies(config, duration, bar):
+    """Sections 4 and 5: named configurations -> tracking metrics."""
+    cases = {}
+    for kappa in (0.0, 0.5, 1.0, 2.0, 4.0, 8.0):
+        cases[f'kappa={kappa:g}'] = replace(config, 'motion.trigger', kappa=kappa)
+    for rate in (100, 500, 1000):
+        cases[f'inner {rate} Hz'] = replace(config, 'timing', inner_period=1.0 / rate)
+    cases['ESO compensation off'] = replace(config, 'force.aismc',
+                                            disturbance_compensation=False)
+    cases['ESO off, gamma0=6'] = replace(config, 'force.aismc', disturbance_compensation=False,
+                                         gamma_initial=6.0)
+    cases['command |w|<=0.3'] = replace(config, 'motion.lmpc', omega_max=0.3)
+    cases['feedback |w~|<=0.3'] = replace(config, 'motion.lmpc', omega_max=0.3,
+                                          constraint_on='feedback')
+    cases['euler model, no ramp model'] = replace(
+        replace(config, 'motion.lmpc', discretisation='euler'), 'timing', command_ramp=0.0)
+    literal = replace(config, 'force.eso', linear=ObserverGains(30.0, 30.0),
+                      angular=ObserverGains(255.0, 255.0))
+    cases['ESO gains literal'] = literal
+    results = {}
+    for name, case in cases.items():
+        results[name] = tracking(case, duration)
+        bar.update()
+    return results
+
+
+def main(argv=None):
+    """Entry point of ``wmr-bench``."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--config', default='config/paper.yaml')
+    parser.add_argument('--duration', type=float, default=60.0)
+    parser.add_argument('--json', help='write every figure to this JSON file')
+    args = parser.parse_args(argv)
+    config = load_experiment_config(args.config)
+    total = 2 * len(available_solvers()) * len(VARIANTS) + 3 + 15
+    with tqdm(total=total, desc='wmr-bench', unit='run', disable=None) as bar:
+        timing = outer_loop_timing(config, args.duration, bar)
+        walls = []
+        for _ in range(3):
+            walls.append(run_experiment(config, args.duration).wall_time)
+            bar.update()
+        study = studies(config, args.duration, bar)
+    breakdown = step_breakdown(config)
+
+    print('\n1. Outer-loop time per step over the run [ms] (shortcut on = default)')
+    header = f'{"variant":16s}{"solver":10s}{"shortcut":>9s}{"median":>9s}{"p95":>9s}' \
+             f'{"max":>9s}{"total":>10s}{"solves":>8s}'
+    print(header)
+    for (name, solver, shortcut), row in timing.items():
+        print(f'{name:16s}{solver:10s}{str(shortcut):>9s}{row["median_ms"]:9.3f}'
+              f'{row["p95_ms"]:9.3f}{row["max_ms"]:9.3f}{row["total_ms"]:10.1f}'
+              f'{row["solves"]:8d}')
+    ratios = {}
+    for shortcut in (True, False):
+        for solver in available_solvers():
+            base = timing[('mpc_nc20', solver, shortcut)]['total_ms']
+            for name in ('mpc_nc6', 'lmpc', 'lmpc_triggered'):
+                ratios[f'{name}/mpc_nc20 {solver} shortcut={shortcut}'] = \
+                    timing[(name, solver, shortcut)]['total_ms'] / base
+    print('\nRatios of total outer-loop time to MPC (N_c = 20) [paper: LMPC 0.564, LMPC + '
+          'trigger 0.385 of MPC]')
+    for key, value in ratios.items():
+        print(f'  {key:52s} {value:.3f}')
+    lmpc_rows = {s: timing[('lmpc', s, True)] for s in available_solvers()}
+    fastest = min(lmpc_rows, key=lambda s: lmpc_rows[s]['median_ms'])
+    print(f'\n2. LMPC step parts at the fastest backend ({fastest}), median us: {breakdown}')
+    factor = args.duration / np.median(walls)
+    print(f'\n3. Headless {args.duration:g} s closed loop: wall {np.median(walls):.3f} s median '
+          f'of 3 (max {max(walls):.3f} s) -> {factor:.1f} x real time')
+    print('\n4-5. Tracking studies')
+    print(format_metrics(None, columns=study))
+    figures = {
+        'ratio_lmpc_to_mpc20': ratios['lmpc/mpc_nc20 clarabel shortcut=True'],
+        'ratio_lmpc_triggered_to_mpc20': ratios['lmpc_triggered/mpc_nc20 clarabel shortcut=True'],
+        'lmpc_step_median_ms': lmpc_rows[fastest]['median_ms'],
+        'lmpc_step_p95_ms': lmpc_rows[fastest]['p95_ms'],
+        'fastest_backend': fastest,
+        'headless_realtime_factor': float(factor),
+        'headless_wall_time_s': [float(w) for w in walls],
+        'ratios': ratios,
+        'timing': {f'{n}|{s}|shortcut={c}': row for (n, s, c), row in timing.items()},
+        'lmpc_step_breakdown_us': breakdown,
+        'studies': study,
+    }
+    print('\nSummary: ' + ', '.join(f'{k}={v:.3f}' if isinstance(v, float) else f'{k}={v}'
+                                    for k, v in figures.items() if not isinstance(v, (dict,
+                                                                                      list))))
+    if args.json:
+        write_json(args.json, figures)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
