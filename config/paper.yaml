@@ -37,7 +37,7 @@
       dv_max: 0.2               # Delta eta bounds
       domega_max: 0.5
       constraint_on: command
-      linearisation: along_horizon
+      linearisation: frozen     # A_h, B_h held over the horizon, as the paper assumes
       discretisation: midpoint
       terminal_constraint: false
       solver: clarabel

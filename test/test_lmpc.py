@@ -31,7 +31,7 @@ def test_prediction_equals_eq_20_literally():
 
 
 def test_along_horizon_model_matches_a_time_varying_recursion():
-    config = LmpcConfig(discretisation='euler')
+    config = LmpcConfig(discretisation='euler', linearisation='along_horizon')
     controller = LmpcController(config)
     window = straight_window(config.prediction_horizon, omega=0.4)
     mu = np.linspace(-0.1, 0.1, controller.variables)

@@ -27,8 +27,9 @@ Delta eta~). Both are box constraints on ``[Delta eta~(m); eta~(m)]``, linear in
 constraint matrix is built once and only its bounds change. ``terminal_constraint`` adds
 Theorem 1's ``x(k+N_p) = 0``.
 
-``linearisation: frozen`` holds A_h, B_h at the current reference over the horizon, as the
-paper assumes; ``along_horizon`` (default) evaluates them at each predicted reference sample.
+``linearisation: frozen`` (default) holds A_h, B_h at the current reference over the horizon,
+as the paper assumes; ``along_horizon`` evaluates them at each predicted reference sample (on
+the paper scenario it converges slower, README).
 Either way the products of A_h collapse to sums, because ``A(i) A(j) = 0`` for this model
 (only column 3 of A is non-zero and row 3 of A is zero)::
 
@@ -80,7 +81,7 @@ class LmpcConfig(Validated):
     constraint_on: str = spec('what the bounds limit: the command eta_c or the feedback eta~',
                               'command', choices=('command', 'feedback'))
     linearisation: str = spec('error model held at the current reference or evaluated along '
-                              'the horizon', 'along_horizon', choices=('frozen', 'along_horizon'))
+                              'the horizon', 'frozen', choices=('frozen', 'along_horizon'))
     discretisation: str = spec('euler: eq. 10 as printed, at the sample; midpoint: at the '
                                'half period, with the reference velocity change the held '
                                'command does not follow', 'midpoint',

@@ -9,7 +9,8 @@ figures for identical runs. Definitions (all times in seconds of simulated time)
   holds until the disturbance pulse starts (mean - 5 std) or the run ends; nan if never;
 - ``rms_position_error_m``: RMS of ``|e_p|`` over ``window`` (10-60 s, clipped to the run);
 - ``max_position_error_after_convergence_m``: max ``|e_p|`` from convergence to the end
-  (the pulse included);
+  (the pulse included; close to the 0.05 m bound by construction unless the pulse exceeds it),
+  and ``max_position_error_after_10s_m``, the steady-state peak;
 - ``pulse_recovery_time_s``: time from the pulse mean until ``|e_p|`` and ``|e_theta|`` stay
   below their recovery bands to the end (or 10 s later): 1.5 times their largest value over the
   5 s before the pulse, but at least 5 mm and 5 mrad; nan without a pulse;
@@ -103,6 +104,8 @@ def compute_metrics(trace: Trace, window=(10.0, 60.0), converged_below=0.05):
         'rms_position_error_m': rms,
         'max_position_error_after_convergence_m':
             float(e_pos[after].max()) if after.any() else float('nan'),
+        'max_position_error_after_10s_m':
+            float(e_pos[t >= 10.0].max()) if (t >= 10.0).any() else float('nan'),
         'rms_heading_error_rad':
             float(np.sqrt(np.mean(e_head[in_window] ** 2))) if in_window.any() else float('nan'),
         'max_heading_error_after_convergence_rad':
