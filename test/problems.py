@@ -8,8 +8,9 @@ from wmr_dualloop.core.lmpc import ReferenceWindow
 def straight_window(horizon, heading=0.3, speed=0.5, omega=0.0):
     """A constant reference (straight line or circle) sampled at k-1 .. k+N_p."""
     count = horizon + 2
-    return ReferenceWindow(np.full(count, heading) + omega * 0.2 * np.arange(-1, horizon + 1),
-                           np.full(count, speed), np.full(count, omega))
+    theta = np.full(count, heading) + omega * 0.2 * np.arange(-1, horizon + 1)
+    return ReferenceWindow(theta, np.column_stack([np.full(count, speed),
+                                                   np.full(count, omega)]))
 
 
 def frozen_error_model(heading, speed, period):

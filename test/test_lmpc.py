@@ -36,7 +36,7 @@ def test_along_horizon_model_matches_a_time_varying_recursion():
     window = straight_window(config.prediction_horizon, omega=0.4)
     mu = np.linspace(-0.1, 0.1, controller.variables)
     _, _, _, p, free = controller.cost_matrices(ERROR, PREVIOUS, window)
-    feedback = PREVIOUS + controller._lc[:, :, :-1] @ mu
+    feedback = PREVIOUS + controller._lc_basis @ mu
     q = ERROR.copy()
     for m in range(config.prediction_horizon):
         a, b = frozen_error_model(window.theta[m + 1], window.v[m + 1], config.period)

@@ -43,6 +43,7 @@ N = N_c), which is what ordinary MPC with N_c free increments per input is.
 """
 
 import dataclasses
+import math
 import time
 from typing import NamedTuple
 
@@ -114,11 +115,20 @@ class LmpcConfig(Validated):
 
 
 class ReferenceWindow(NamedTuple):
-    """The reference sampled at ``k-1, k, ..., k+N_p`` (arrays of N_p + 2 values)."""
+    """The reference sampled at ``k-1, k, ..., k+N_p`` (N_p + 2 rows)."""
 
-    theta: np.ndarray
-    v: np.ndarray
-    omega: np.ndarray
+    theta: np.ndarray      # (N_p + 2,) theta_r
+    velocity: np.ndarray   # (N_p + 2, 2) [v_r, omega_r]
+
+    @property
+    def v(self):
+        """v_r samples."""
+        return self.velocity[:, 0]
+
+    @property
+    def omega(self):
+        """omega_r samples."""
+        return self.velocity[:, 1]
 
 
 class Plan(NamedTuple):
@@ -153,12 +163,20 @@ class PredictiveController:
         lb[:, 0, :n] = basis
         lb[:, 1, n:2 * n] = basis
         lc = np.cumsum(lb, axis=0)
-        self._lc = lc
+        self._lc_basis = np.ascontiguousarray(lc[:, :, :2 * n])
         # The inner loop ramps each new command over ``command_ramp`` seconds, so over period k
         # the robot receives on average eta_c(k) - (T_r / 2h) Delta eta_c(k): the model's input
         # is eta~(k) + c (Delta eta_r(k) - Delta eta~(k)) with c = T_r / (2h).
         self._ramp_share = command_ramp / (2.0 * config.period)
         self._lc_model = lc - self._ramp_share * lb
+        # With the model frozen over the horizon, the running sums of the prediction do not
+        # depend on the step: keep them, so a step only scales and adds three matrices.
+        model = self._lc_model[:, :, :2 * n]
+        self._steps = np.arange(1.0, horizon + 1)
+        steps_in = self._steps[:, None]
+        self._sum_v = np.cumsum(model[:, 0], axis=0)
+        self._sum_w = np.cumsum(model[:, 1], axis=0)
+        self._arc_w = steps_in * self._sum_w - np.cumsum(steps_in * model[:, 1], axis=0)
         self._n = 2 * n
         steps = config.constrained_steps
         rows = np.concatenate([lb[:steps, :, :2 * n], lc[:steps, :, :2 * n]]).reshape(-1, 2 * n)
@@ -175,10 +193,10 @@ class PredictiveController:
         return self._n
 
     def prediction(self, error, known_input, window: ReferenceWindow):
-        """Return ``(P, F)``: ``q~(k+m) = F[m] + P[m] @ [mu; 1]`` for m = 1 .. N_p.
+        """Return ``(P, F)``: ``q~(k+m) = F[m] + P[m] @ mu`` for m = 1 .. N_p.
 
-        ``known_input`` (N_p, 2) is the input the model sees besides the increments; its
-        response is the last column of ``P`` (shape ``(N_p, 3, 2N + 1)``).
+        ``P`` is ``(N_p, 3, 2N)``; ``F`` (N_p, 3) includes the response to ``known_input``
+        (N_p, 2), the input the model sees besides the increments.
         """
         cfg = self.config
         h = cfg.period
@@ -191,28 +209,48 @@ class PredictiveController:
         else:
             theta, v = theta[1:-1], v[1:-1]
         if cfg.linearisation == 'frozen':
-            theta, v = np.full_like(theta, theta[0]), np.full_like(v, v[0])
+            return self._frozen_prediction(error, known_input, theta[0], v[0])
         cos, sin = np.cos(theta), np.sin(theta)
         # C_a(m) = sum_{l<m} a_l with a = -v_r sin(th_r), b = v_r cos(th_r) (column 3 of A).
         cum_a = np.cumsum(-v * sin)
         cum_b = np.cumsum(v * cos)
-        lc = self._lc_model.copy()
-        lc[:, :, -1] = known_input
-        lc_v, lc_w = lc[:, 0, :], lc[:, 1, :]
-        # One cumulative sum over the horizon gives all five running sums the products of
-        # A_h collapse to (module docstring).
+        columns = np.concatenate([self._lc_model[:, :, :self._n], known_input[:, :, None]],
+                                 axis=2)
+        # One cumulative sum over the horizon gives the five running sums the products of
+        # A_h collapse to (module docstring), for every column at once.
+        lc_v, lc_w = columns[:, 0, :], columns[:, 1, :]
         terms = np.stack([cos[:, None] * lc_v, sin[:, None] * lc_v, lc_w,
                           cum_a[:, None] * lc_w, cum_b[:, None] * lc_w], axis=1)
         sums = np.cumsum(terms, axis=0)
         s_w = sums[:, 2]
-        p = np.empty((len(theta), 3, lc.shape[2]))
+        p = np.empty((len(theta), 3, columns.shape[2]))
         p[:, 0] = h * sums[:, 0] + h * h * (cum_a[:, None] * s_w - sums[:, 3])
         p[:, 1] = h * sums[:, 1] + h * h * (cum_b[:, None] * s_w - sums[:, 4])
         p[:, 2] = h * s_w
-        free = np.empty((len(theta), 3))
-        free[:, 0] = error[0] + h * cum_a * error[2]
-        free[:, 1] = error[1] + h * cum_b * error[2]
-        free[:, 2] = error[2]
+        free = p[:, :, -1].copy()
+        free[:, 0] += error[0] + h * cum_a * error[2]
+        free[:, 1] += error[1] + h * cum_b * error[2]
+        free[:, 2] += error[2]
+        return p[:, :, :-1], free
+
+    def _frozen_prediction(self, error, known_input, theta, v):
+        """:meth:`prediction` with A_h, B_h constant over the horizon: the same sums, with the
+        increments' part precomputed; only the known input is summed per step."""
+        h = self.config.period
+        cos, sin = math.cos(theta), math.sin(theta)
+        a, b = -v * sin, v * cos
+        p = np.empty((len(self._steps), 3, self._n))
+        p[:, 0] = (h * cos) * self._sum_v + (h * h * a) * self._arc_w
+        p[:, 1] = (h * sin) * self._sum_v + (h * h * b) * self._arc_w
+        p[:, 2] = h * self._sum_w
+        sums = np.cumsum(np.column_stack([known_input, self._steps * known_input[:, 1]]),
+                         axis=0)
+        arc = self._steps * sums[:, 1] - sums[:, 2]
+        free = np.empty((len(self._steps), 3))
+        drift = self._steps * (h * error[2])
+        free[:, 0] = error[0] + a * drift + (h * cos) * sums[:, 0] + (h * h * a) * arc
+        free[:, 1] = error[1] + b * drift + (h * sin) * sums[:, 0] + (h * h * b) * arc
+        free[:, 2] = error[2] + h * sums[:, 1]
         return p, free
 
     def cost_matrices(self, error, previous_feedback, window: ReferenceWindow):
@@ -220,19 +258,18 @@ class PredictiveController:
         H = Omega, g = Upsilon x(k)) and the predicted errors ``F + P mu`` (N_p x 3)."""
         cfg = self.config
         n = self._n
-        reference = np.column_stack([window.v, window.omega])
+        reference = window.velocity
         known = np.broadcast_to(previous_feedback, (cfg.prediction_horizon, 2))
         if cfg.discretisation == 'midpoint':
             known = known + 0.5 * (reference[2:] - reference[1:-1])
         if self._ramp_share:
             known = known + self._ramp_share * (reference[1:-1] - reference[:-2])
-        p_full, free = self.prediction(np.asarray(error, float), known, window)
-        free = free + p_full[:, :, n]
-        p = p_full[:, :, :n].reshape(-1, n)
+        p_steps, free = self.prediction(np.asarray(error, float), known, window)
+        p = p_steps.reshape(-1, n)
         free_flat = free.reshape(-1)
         pw = p.T * self._weights
         constant = float(free_flat @ (self._weights * free_flat))
-        return pw @ p + self._hessian_reg, pw @ free_flat, constant, p_full[:, :, :n], free
+        return pw @ p + self._hessian_reg, pw @ free_flat, constant, p_steps, free
 
     def solve(self, error, previous_feedback, window: ReferenceWindow):
         """Solve at step k for ``error`` q~(k) and ``previous_feedback`` eta~(k-1).
@@ -241,28 +278,30 @@ class PredictiveController:
         """
         start = time.perf_counter()
         cfg = self.config
-        n = self._n
         previous_feedback = np.asarray(previous_feedback, float)
         hessian, gradient, constant, p, free = self.cost_matrices(error, previous_feedback,
                                                                   window)
-        lower, upper = self._bounds(previous_feedback, window)
         a = b = None
         if cfg.terminal_constraint:
-            a = np.vstack([p[-1], self._lc[-1, :, :n]])
+            a = np.vstack([p[-1], self._lc_basis[-1]])
             b = -np.concatenate([free[-1], previous_feedback])
-        result = self.solver.solve(2.0 * hessian, 2.0 * gradient, self._g,
-                                   np.concatenate([upper, -lower]), a, b)
+        # J = mu^T H mu + 2 g^T mu has the minimiser of 1/2 mu^T H mu + g^T mu.
+        result = self.solver.solve(hessian, gradient, self._g,
+                                   self._bound_vector(previous_feedback, window), a, b)
         mu = result.x
-        predicted = free + p @ mu
-        feedback = previous_feedback + self._lc[:, :, :n] @ mu
-        increments = feedback - np.vstack([previous_feedback, feedback[:-1]])
+        predicted = np.empty((len(free) + 1, 3))
+        predicted[0] = error
+        predicted[1:] = free + p @ mu
+        feedback = previous_feedback + self._lc_basis @ mu
+        increments = np.diff(feedback, axis=0, prepend=previous_feedback[None])
         cost = float(mu @ hessian @ mu + 2.0 * gradient @ mu + constant)
-        commands = np.column_stack([window.v[1:-1], window.omega[1:-1]]) - feedback
-        return Plan(increments, feedback, commands, np.vstack([error, predicted]), mu, cost,
+        commands = window.velocity[1:-1] - feedback
+        return Plan(increments, feedback, commands, predicted, mu, cost,
                     result.method, time.perf_counter() - start)
 
-    def _bounds(self, previous_feedback, window):
-        """Bounds on ``[Delta eta~(m); change of eta~ since k-1]`` for the constrained steps."""
+    def _bound_vector(self, previous_feedback, window):
+        """``h`` of ``G mu <= h``: the upper bounds on ``[Delta eta~(m); change of eta~ since
+        k-1]`` over the constrained steps, then the negated lower bounds."""
         cfg = self.config
         steps = cfg.constrained_steps
         eta_max, d_max = self._eta_max, self._d_max
@@ -271,14 +310,13 @@ class PredictiveController:
             val_lo = -eta_max - previous_feedback
             val_hi = eta_max - previous_feedback
         else:
-            reference = np.column_stack([window.v[:steps + 1], window.omega[:steps + 1]])
+            reference = window.velocity[:steps + 1]
             d_ref = reference[1:] - reference[:-1]
             inc_lo, inc_hi = d_ref - d_max, d_ref + d_max
             offset = reference[1:] - previous_feedback
             val_lo, val_hi = offset - eta_max, offset + eta_max
-        lower = np.concatenate([inc_lo.reshape(-1), val_lo.reshape(-1)])
-        upper = np.concatenate([inc_hi.reshape(-1), val_hi.reshape(-1)])
-        return lower, upper
+        return np.concatenate([inc_hi.reshape(-1), val_hi.reshape(-1),
+                               -inc_lo.reshape(-1), -val_lo.reshape(-1)])
 
 
 class LmpcController(PredictiveController):

@@ -102,7 +102,7 @@ class MotionController:
         """Return the :class:`MotionOutput` for ``pose = [x, y, theta]`` measured at ``t``."""
         start = time.perf_counter()
         ref = self._reference_window(t)
-        window = ReferenceWindow(ref[2], ref[3], ref[4])
+        window = ReferenceWindow(ref[2], ref[3:].T)
         now = ref[:, 1].copy()
         error = pose_error(now[:3], np.asarray(pose, float))
         reference_velocity = now[3:]

@@ -12,8 +12,8 @@ from .errors import ConfigError
 
 
 def _describe(lo, hi, lo_open, hi_open):
-    left = '(' if lo_open else '['
-    right = ')' if hi_open else ']'
+    left = '(' if lo_open or lo is None else '['
+    right = ')' if hi_open or hi is None else ']'
     lo_text = '-inf' if lo is None else f'{lo:g}'
     hi_text = 'inf' if hi is None else f'{hi:g}'
     return f'{left}{lo_text}, {hi_text}{right}'

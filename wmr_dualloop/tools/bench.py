@@ -93,7 +93,7 @@ def step_breakdown(config, repeats=300):
     for k in range(repeats):
         t0 = time.perf_counter()
         ref = trajectory.sample(k * lmpc.period + offsets)
-        window = ReferenceWindow(ref.theta, ref.v, ref.omega)
+        window = ReferenceWindow(ref.theta, np.column_stack([ref.v, ref.omega]))
         t1 = time.perf_counter()
         controller.cost_matrices(error * 0.02, previous * 0.0, window)
         t2 = time.perf_counter()

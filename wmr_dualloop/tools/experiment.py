@@ -87,7 +87,7 @@ def initial_window(config):
     ref = loop.trajectory.sample(h * np.arange(-1, config.motion.lmpc.prediction_horizon + 1))
     error = np.array(config.scenario.initial_error)
     previous = np.array([ref.v[0], ref.omega[0]]) - state[3:]
-    return error, previous, ReferenceWindow(ref.theta, ref.v, ref.omega)
+    return error, previous, ReferenceWindow(ref.theta, np.column_stack([ref.v, ref.omega]))
 
 
 def write_figures(config, runs, out_dir):
