@@ -41,7 +41,7 @@ class TriggerConfig(Validated):
     kappa: float = spec('band scale kappa of the solution condition (0: solve every step)',
                         2.0, lo=0.0, hi=1e6, live=True)
     mismatch_bound: float = spec('assumed bound rho on the pose-rate model mismatch [m/s]',
-                                 0.01, lo=0.0, lo_open=True, hi=100.0, live=True)
+                                 0.002, lo=0.0, lo_open=True, hi=100.0, live=True)
 
 
 class SolutionCondition:
