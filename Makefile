@@ -22,7 +22,7 @@ test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
 bench: $(STAMP)
-	$(BIN)/wmr-bench --config config/paper.yaml --json results/bench.json
+	$(BIN)/wmr-bench --config config/paper.yaml --json results/bench.json --out results/bench
 
 lint: $(STAMP)
 	$(BIN)/python -m flake8 wmr_dualloop test setup.py

@@ -137,12 +137,47 @@ def studies(config, duration, bar):
     return results
 
 
+def write_figures(out_dir, timing, study):
+    """Fig. 19 (total outer-loop time per controller and backend) and the kappa curve."""
+    import os
+
+    from .figures import plt, save
+    os.makedirs(out_dir, exist_ok=True)
+    solvers = available_solvers()
+    fig, ax = plt.subplots(figsize=(8, 4))
+    width = 0.8 / len(VARIANTS)
+    for i, name in enumerate(VARIANTS):
+        totals = [timing[(name, solver, True)]['total_ms'] for solver in solvers]
+        ax.bar(np.arange(len(solvers)) + i * width, totals, width, label=name)
+    ax.set_xticks(np.arange(len(solvers)) + 0.4 - width / 2)
+    ax.set_xticklabels(solvers)
+    ax.set_ylabel('outer-loop time over the run [ms]')
+    ax.set_title('Outer-loop computation time (Fig. 19)')
+    ax.legend(fontsize=8)
+    paths = [save(fig, out_dir, 'fig19_outer_loop_time.png')]
+    kappas = [(float(k.split('=')[1]), v) for k, v in study.items() if k.startswith('kappa=')]
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ax.plot([v['solves'] for _, v in kappas], [v['rms_position_error_m'] * 1e3 for _, v in kappas],
+            marker='o')
+    for kappa, v in kappas:
+        ax.annotate(f'kappa={kappa:g}', (v['solves'], v['rms_position_error_m'] * 1e3),
+                    fontsize=7)
+    ax.set_xlabel('QP solves in the run')
+    ax.set_ylabel('RMS position error 10-60 s [mm]')
+    ax.set_title('Solution condition: solves against accuracy')
+    ax.grid(alpha=0.3)
+    paths.append(save(fig, out_dir, 'kappa_sweep.png'))
+    return paths
+
+
 def main(argv=None):
     """Entry point of ``wmr-bench``."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--config', default='config/paper.yaml')
     parser.add_argument('--duration', type=float, default=60.0)
     parser.add_argument('--json', help='write every figure to this JSON file')
+    parser.add_argument('--out', help='directory for fig19_outer_loop_time.png and '
+                        'kappa_sweep.png')
     args = parser.parse_args(argv)
     config = load_experiment_config(args.config)
     total = 2 * len(available_solvers()) * len(VARIANTS) + 3 + 15
@@ -200,6 +235,9 @@ def main(argv=None):
                                                                                       list))))
     if args.json:
         write_json(args.json, figures)
+    if args.out:
+        for path in write_figures(args.out, timing, study):
+            print(f'wrote {path}')
     return 0
 
 

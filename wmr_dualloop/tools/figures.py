@@ -16,7 +16,8 @@ import numpy as np  # noqa: E402
 from ..core.lmpc import LmpcConfig, LmpcController, ReferenceWindow  # noqa: E402
 
 
-def _save(fig, out_dir, name):
+def save(fig, out_dir, name):
+    """Write ``fig`` as ``out_dir/name`` and close it; return the path."""
     path = os.path.join(out_dir, name)
     fig.tight_layout()
     fig.savefig(path, dpi=90)
@@ -39,7 +40,7 @@ def _per_run(runs, rows, title, ylabels, series, name, out_dir, bounds=None):
     axes[0, 0].set_title(title)
     axes[-1, 0].set_xlabel('t [s]')
     axes[0, 0].legend(loc='best', fontsize=8)
-    return _save(fig, out_dir, name)
+    return save(fig, out_dir, name)
 
 
 def xy_tracking(runs, out_dir):
@@ -55,7 +56,7 @@ def xy_tracking(runs, out_dir):
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     ax.set_title('Trajectory tracking (Fig. 5)')
-    return _save(fig, out_dir, 'fig05_xy_tracking.png')
+    return save(fig, out_dir, 'fig05_xy_tracking.png')
 
 
 def tracking_errors(runs, out_dir):
@@ -85,7 +86,7 @@ def desired_velocities(runs, out_dir, bounds):
     axes[0].set_title('Desired velocities and constraints (Figs. 9-10)')
     axes[0].legend(fontsize=8)
     axes[1].set_xlabel('t [s]')
-    return _save(fig, out_dir, 'fig09_10_desired_velocities.png')
+    return save(fig, out_dir, 'fig09_10_desired_velocities.png')
 
 
 def velocity_estimation(runs, out_dir):
@@ -134,7 +135,7 @@ def solver_activations(runs, out_dir):
                         for label, trace in runs], fontsize=8)
     ax.set_xlabel('t [s]')
     ax.set_title('QP solves (Fig. 18)')
-    return _save(fig, out_dir, 'fig18_solver_activations.png')
+    return save(fig, out_dir, 'fig18_solver_activations.png')
 
 
 def laguerre_cost_sweep(config: LmpcConfig, error, previous_feedback, window: ReferenceWindow,
@@ -159,7 +160,7 @@ def laguerre_cost_sweep(config: LmpcConfig, error, previous_feedback, window: Re
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     ax.set_title('Minimum cost against the Laguerre network (Fig. 17)')
-    return _save(fig, out_dir, 'fig17_laguerre_sweep.png'), table
+    return save(fig, out_dir, 'fig17_laguerre_sweep.png'), table
 
 
 def trace_figures(runs, out_dir, velocity_bounds, torque_limit):
