@@ -17,7 +17,6 @@
         petal_factor: 3
     timing:
       inner_period: 0.01        # inner loop 100 Hz (ours; the paper gives no rate)
-      command_delay: 0.0
       command_ramp: 0.1         # smoothstep of each new desired velocity (ours)
 
 /**/lmpc:
@@ -67,6 +66,11 @@
       gamma_max: 20.0           # (ours)
       boundary_layer: 0.02      # (ours)
       disturbance_compensation: true
+    schedule:
+      follow_plan: true         # follow the stored sequence when messages are late or lost
+      command_timeout: 0.5      # [s] then bring the robot to rest
+      stop_deceleration: [0.5, 1.0]
+    link: {delay: 0.0, jitter: 0.0, loss: 0.0, seed: 0}   # simulated impairment (perfect)
     torque_limit: 20.0          # [N m]
 
 /**/plant_sim:

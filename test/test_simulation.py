@@ -4,8 +4,10 @@ import os
 import numpy as np
 import pytest
 
+from wmr_dualloop.core.command_schedule import ScheduleConfig
 from wmr_dualloop.core.config import load_experiment_config
 from wmr_dualloop.core.errors import ConfigError
+from wmr_dualloop.core.link import LinkConfig
 from wmr_dualloop.core.metrics import compute_metrics
 from wmr_dualloop.core.simulation import run_experiment
 
@@ -49,16 +51,29 @@ def test_runs_are_deterministic():
     np.testing.assert_array_equal(a.state, b.state)
 
 
-def test_command_delay_shifts_the_command():
+def test_link_delay_shifts_the_command():
     config = load_experiment_config(PAPER)
-    delayed = dataclasses.replace(config, timing=dataclasses.replace(config.timing,
-                                                                     command_delay=0.05))
+    force = dataclasses.replace(config.force, link=LinkConfig(delay=0.05))
+    delayed = dataclasses.replace(config, force=force)
     base, late = run_experiment(config, 1.0), run_experiment(delayed, 1.0)
     # The first command comes from the same initial state; delayed, its ramp starts 5 inner
-    # periods later.
+    # periods later (until then the inner loop asks for rest).
     np.testing.assert_allclose(late.outer_command[0], base.outer_command[0])
     np.testing.assert_allclose(late.command[5:15], base.command[0:10], atol=1e-12)
-    assert not np.allclose(late.command[1:6], base.command[1:6])
+    np.testing.assert_allclose(late.command[:5], 0.0)
+
+
+def test_lost_messages_are_bridged_by_the_stored_plan():
+    config = load_experiment_config(PAPER)
+
+    def run(follow_plan, loss):
+        force = dataclasses.replace(config.force, link=LinkConfig(loss=loss, seed=3),
+                                    schedule=ScheduleConfig(follow_plan=follow_plan))
+        trace = run_experiment(dataclasses.replace(config, force=force), 12.0)
+        return compute_metrics(trace, window=(6.0, 12.0))['rms_position_error_m']
+    perfect = run(True, 0.0)
+    assert perfect == pytest.approx(run(False, 0.0))   # nothing to bridge on a perfect link
+    assert run(True, 0.5) < run(False, 0.5)
 
 
 def test_outer_period_must_be_a_multiple_of_the_inner_period():

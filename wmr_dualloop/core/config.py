@@ -33,12 +33,10 @@ from .validation import Validated, spec
 
 @dataclasses.dataclass(frozen=True)
 class TimingConfig(Validated):
-    """Inner-loop period, command smoothing and the optional outer-to-inner delay."""
+    """Inner-loop period and command smoothing."""
 
     inner_period: float = spec('inner-loop (odometry and torque) period [s]', 0.01,
                                lo=1e-4, hi=1.0)
-    command_delay: float = spec('delay from a desired velocity stamp to its use in the inner '
-                                'loop [s]', 0.0, lo=0.0, hi=10.0)
     command_ramp: float = spec('smoothstep ramp of each new desired velocity in the inner loop, '
                                'known to the LMPC model [s]', 0.1, lo=0.0, hi=10.0)
 

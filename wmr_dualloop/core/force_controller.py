@@ -26,17 +26,22 @@ from typing import NamedTuple
 import numpy as np
 
 from .aismc import AismcConfig, SlidingModeController
+from .command_schedule import CommandSchedule, ScheduleConfig
 from .eso import EsoConfig, ExtendedStateObserver
+from .link import LinkConfig
 from .plant import ModelConfig, split_wheel_torques, wheel_sum_difference
 from .validation import Validated, spec
 
 
 @dataclasses.dataclass(frozen=True)
 class ForceConfig(Validated):
-    """ESO, AISMC and torque bound of the inner loop."""
+    """ESO, AISMC, command schedule and torque bound of the inner loop."""
 
     eso: EsoConfig = dataclasses.field(default_factory=EsoConfig)
     aismc: AismcConfig = dataclasses.field(default_factory=AismcConfig)
+    schedule: ScheduleConfig = dataclasses.field(default_factory=ScheduleConfig)
+    # Test apparatus, not control: the impairment simulated on the link into the inner loop.
+    link: LinkConfig = dataclasses.field(default_factory=LinkConfig)
     torque_limit: float = spec('saturation of each wheel torque [N m]', 20.0, lo=0.0,
                                lo_open=True, hi=1e4, live=True)
 
@@ -67,6 +72,7 @@ class ForceController:
         gains = model.input_gains
         self.observer = ExtendedStateObserver(config.eso, gains)
         self.sliding = SlidingModeController(config.aismc, gains)
+        self.schedule = CommandSchedule(config.schedule)
         self.reset()
 
     def reset(self):
@@ -74,17 +80,24 @@ class ForceController:
         self.started = False
         self._ramp = None
         self.sliding.reset()
+        self.schedule.reset()
+
+    def offer(self, stamp, commands, offsets=(0.0,)):
+        """A plan from the outer loop: ``commands`` (m, 2) valid from ``stamp + offsets``
+        (:mod:`.command_schedule`); False when it is older than the plan in use."""
+        return self.schedule.offer(stamp, commands, offsets)
 
     def set_command(self, t, command):
-        """A new desired velocity ``[v_c, omega_c]`` valid from ``t``; the first one is taken
-        as it is, later ones are ramped to from the value held at ``t``."""
-        command = np.asarray(command, dtype=float)
-        held = command if self._ramp is None else self._shaped(t)[0]
-        self._ramp = (float(t), held, command)
+        """A single desired velocity ``[v_c, omega_c]`` valid from ``t`` (a one-row plan)."""
+        return self.offer(t, [command])
+
+    def _ramp_to(self, t, target, ramp):
+        """Ramp from the value held at ``t`` to ``target``."""
+        self._ramp = (float(t), self._shaped(t)[0], target,
+                      self.ramp_time if ramp is None else ramp)
 
     def _shaped(self, t):
-        t0, start, target = self._ramp
-        ramp = self.ramp_time
+        t0, start, target, ramp = self._ramp
         if ramp <= 0.0:
             return target.copy(), np.zeros(2)
         value, slope = smoothstep((t - t0) / ramp)
@@ -93,9 +106,18 @@ class ForceController:
     def step(self, t, measured_velocity):
         """Return the :class:`ForceOutput` at ``t`` for the measured ``[v, omega]``.
 
-        :meth:`set_command` must have been called at least once before.
+        The first step holds the measured velocity, so the first plan is ramped to from there
+        and, if none comes, the schedule brings the robot to rest after its timeout.
         """
         measured = np.asarray(measured_velocity, dtype=float)
+        if self._ramp is None:
+            self._ramp = (float(t), measured.copy(), measured.copy(), 0.0)
+            if self.schedule.stamp is None:
+                # Stamped just before t, so that a plan computed at the start still wins.
+                self.schedule.offer(t - 1e-6, [measured])
+        target = self.schedule.update(t)
+        if target is not None:
+            self._ramp_to(t, target.value, target.ramp)
         if not self.started:
             self.observer.reset(measured)
             self._time, self._channels = float(t), np.zeros(2)

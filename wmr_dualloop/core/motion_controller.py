@@ -54,6 +54,17 @@ class MotionOutput(NamedTuple):
     plan: Optional[Plan]         # the plan in use
 
 
+def planned_sequence(output: MotionOutput, period):
+    """``(commands (m, 2), offsets (m,))``: this step's command, then the rest of the plan in
+    use, valid from the step's time + offsets (what the inner loop follows when messages are
+    late or lost)."""
+    if output.plan is None:
+        return output.command[None], np.zeros(1)
+    rest = output.plan.commands[output.steps_since_solve + 1:]
+    commands = np.vstack([output.command, rest])
+    return commands, period * np.arange(len(commands))
+
+
 class MotionController:
     """LMPC (optionally triggered) or MPC baseline, stepping every ``lmpc.period``."""
 

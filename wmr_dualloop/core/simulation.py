@@ -3,17 +3,19 @@
 Per inner period ``T`` (``timing.inner_period``, 10 ms default), at ``t = j T``:
 
 1. the plant's state at t is the odometry (pose, body velocities);
-2. every ``h / T``-th period the motion controller steps on that pose and its command becomes
-   valid at ``t + command_delay`` (0 by default, as when the outer loop answers within the
-   inner period);
-3. the force controller takes the newest valid command and the odometry and returns torques;
+2. every ``h / T``-th period the motion controller steps on that pose; its command and the
+   rest of its stored plan go to the inner loop over the link (:mod:`.link`: perfect by
+   default, else delayed and lost as configured in ``force_controller.link``);
+3. the force controller takes every message that has arrived by t (oldest first), follows the
+   newest plan (:mod:`.command_schedule`) and returns torques for the odometry;
 4. the plant integrates ``T`` under those torques (RK4 at ``plant.step``, 1 ms default).
 
 The ROS lockstep mode reproduces exactly this sequence, which is what makes a lockstep ROS run
 equal to :func:`run_experiment` of the same configuration.
 """
 
-import collections
+import heapq
+import itertools
 import time
 
 import numpy as np
@@ -21,8 +23,9 @@ import numpy as np
 from .config import ExperimentConfig
 from .disturbances import Disturbance
 from .force_controller import ForceController
+from .link import Link
 from .metrics import Trace
-from .motion_controller import MotionController
+from .motion_controller import MotionController, planned_sequence
 from .plant import Plant, wheel_sum_difference
 from .trajectories import make_trajectory
 
@@ -62,14 +65,15 @@ class ClosedLoop:
         """
         cfg = self.config
         period = cfg.timing.inner_period
-        delay = cfg.timing.command_delay
+        h = cfg.motion.lmpc.period
+        link = Link(cfg.force.link)
         steps = int(round(duration / period))
         state0 = initial_state(cfg, self.trajectory)
         self.plant.reset(state0)
         self.force.reset()
         self.motion.reset(previous_command=state0[3:])
-        self.force.set_command(0.0, state0[3:])
-        pending = collections.deque()
+        pending = []
+        sequence = itertools.count()
         n = steps + 1
         rec = {name: np.empty((n, width)) for name, width in
                (('state', 5), ('torques', 2), ('command', 2), ('estimate', 4))}
@@ -80,11 +84,14 @@ class ClosedLoop:
             state = self.plant.state
             if j % cfg.outer_every == 0:
                 out = self.motion.step(t, state[:3])
-                pending.append((t + delay, out.command))
+                arrival = link.transmit(t)
+                if arrival is not None:
+                    heapq.heappush(pending, (arrival, next(sequence), t,
+                                             planned_sequence(out, h)))
                 outer.append((t, out))
             while pending and pending[0][0] <= t + 1e-9:
-                stamp, command = pending.popleft()
-                self.force.set_command(stamp, command)
+                _, _, stamp, (commands, offsets) = heapq.heappop(pending)
+                self.force.offer(stamp, commands, offsets)
             force = self.force.step(t, state[3:])
             rec['state'][j] = state
             rec['torques'][j] = force.torques

@@ -1,0 +1,109 @@
+"""Which desired velocity the inner loop follows, and when it stops trusting the outer loop.
+
+The outer loop sends, every h, a stamped plan: the desired velocities ``eta_c(k + j)`` for
+``j = 0, 1, ...`` valid from ``stamp + offset_j`` (``offset_j = j h``: the LMPC's stored
+sequence; a plain ``desired_velocity`` message is a one-row plan with offset 0). Over an
+unreliable link (the paper's Wi-Fi, section "Practical experimental verification") messages
+arrive late or not at all, so:
+
+- a plan older than the one in use (by stamp) is ignored;
+- with ``follow_plan`` the inner loop advances along the newest plan in time, to the last row
+  whose time has come, instead of freezing on its first row (without it, it holds row 0);
+- ``command_timeout`` (like diff_drive_controller's ``cmd_vel_timeout``) after the last row it
+  can use began, the command goes to rest: one smoothstep from the held value to zero taking
+  ``max(|v| / a_v, |omega| / a_omega)`` with ``stop_deceleration = [a_v, a_omega]`` (the
+  smoothstep's peak rate is 1.5 times that mean), and stays at zero until a newer plan arrives.
+"""
+
+import dataclasses
+from typing import NamedTuple, Optional
+
+import numpy as np
+
+from .validation import Validated, spec
+
+PLAN = 'plan'
+STOP = 'stop'
+
+
+@dataclasses.dataclass(frozen=True)
+class ScheduleConfig(Validated):
+    """How the inner loop uses the outer loop's plans."""
+
+    follow_plan: bool = spec('advance along the newest plan in time when no new one arrives',
+                             True, kind=bool, live=True)
+    command_timeout: float = spec('age of the newest plan after which the robot is brought '
+                                  'to rest [s]', 0.5, lo=0.0, lo_open=True, hi=60.0, live=True)
+    stop_deceleration: tuple = spec('mean deceleration when stopping [m/s^2, rad/s^2]',
+                                    (0.5, 1.0), length=2, lo=0.0, lo_open=True, hi=100.0,
+                                    live=True)
+
+
+class Target(NamedTuple):
+    """A new value for the inner loop to ramp to, over ``ramp`` seconds (None: the default)."""
+
+    value: np.ndarray
+    ramp: Optional[float]
+    source: str
+
+
+class CommandSchedule:
+    """The newest accepted plan and the command it gives at each time."""
+
+    def __init__(self, config: ScheduleConfig):
+        self.config = config
+        self.reset()
+
+    def reset(self):
+        """Forget every plan."""
+        self._stamp = None
+        self._plan = None
+        self._offsets = None
+        self._row = None
+        self._current = None
+        self.source = None
+        self.rejected = 0
+
+    def offer(self, stamp, commands, offsets=(0.0,)):
+        """Offer a plan, ``commands`` (m, 2) valid from ``stamp + offsets`` (m,, increasing);
+        False if it is not newer than the plan in use (then it is counted and ignored)."""
+        if self._stamp is not None and stamp <= self._stamp:
+            self.rejected += 1
+            return False
+        self._stamp = float(stamp)
+        self._plan = np.atleast_2d(np.asarray(commands, dtype=float))
+        self._offsets = np.asarray(offsets, dtype=float)
+        self._row = None
+        return True
+
+    @property
+    def stamp(self):
+        """Stamp of the plan in use, None before the first."""
+        return self._stamp
+
+    def update(self, t):
+        """The :class:`Target` to switch to at ``t``, or None to keep the current one."""
+        if self._plan is None:
+            return None
+        cfg = self.config
+        age = t - self._stamp
+        if cfg.follow_plan:
+            row = int(np.searchsorted(self._offsets, age + 1e-9, side='right')) - 1
+            last = self._offsets[-1]
+        else:
+            row, last = 0, 0.0
+        if age > last + cfg.command_timeout:
+            if self.source == STOP:
+                return None
+            duration = float(np.max(np.abs(self._current) / np.asarray(cfg.stop_deceleration)))
+            self._row = None
+            return self._switch(np.zeros(2), duration, STOP)
+        if row < 0 or row == self._row:
+            return None
+        self._row = row
+        return self._switch(self._plan[row], None, PLAN)
+
+    def _switch(self, value, ramp, source):
+        self._current = np.array(value)
+        self.source = source
+        return Target(self._current.copy(), ramp, source)
