@@ -7,7 +7,7 @@ STAMP := $(VENV)/.installed
 # No DDS traffic leaves this machine; tests pick their own ROS_DOMAIN_ID on top of this.
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 
-.PHONY: demo test bench lint clean
+.PHONY: demo test bench lint docs clean
 
 $(STAMP): setup.py setup.cfg constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -23,6 +23,9 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/wmr-bench --config config/paper.yaml --json results/bench.json --out results/bench
+
+docs: $(STAMP)
+	$(BIN)/python -m wmr_dualloop.tools.parameter_table --update README.md
 
 lint: $(STAMP)
 	$(BIN)/python -m flake8 wmr_dualloop test setup.py

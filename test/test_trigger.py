@@ -67,3 +67,39 @@ def test_perturbations_make_the_condition_fire():
     noisy, history = run_motion(2.0, 0.01)
     assert noisy > quiet
     assert 0 in history[1:]
+
+
+def motion_on_line(**config):
+    trajectory = Line(LineConfig(speed=0.5))
+    motion = MotionController(MotionConfig(lmpc=LmpcConfig(solver='quadprog'), **config),
+                              trajectory, half_track=0.4)
+    return motion, np.array([0.1, -0.2, 0.05])
+
+
+def test_a_failed_solve_falls_back_on_the_stored_plan_then_holds():
+    from wmr_dualloop.core.errors import SolverError
+    motion, pose = motion_on_line(controller='lmpc')
+    first = motion.step(0.0, pose)
+
+    def fail(*_):
+        raise SolverError('injected')
+    motion.predictor.solve = fail
+    second = motion.step(0.2, pose)
+    assert second.reason == 'fallback' and motion.failures == 1
+    np.testing.assert_allclose(second.command, first.plan.commands[1])
+    for k in range(2, 40):
+        out = motion.step(0.2 * k, pose)
+    assert out.plan is None                       # the stored plan ran out
+    assert np.all(np.abs(out.command) <= motion.config.lmpc.velocity_bounds)
+
+
+def test_a_slow_solve_is_adopted_one_step_late():
+    motion, pose = motion_on_line(controller='lmpc', solve_budget=1e-9)
+    first = motion.step(0.0, pose)                 # no stored plan: used at once
+    second = motion.step(0.2, pose + 0.01)
+    assert second.reason == 'overrun' and motion.overruns == 1
+    np.testing.assert_allclose(second.command, first.plan.commands[1])
+    late_plan = motion.plan
+    third = motion.step(0.4, pose)
+    assert third.reason == 'overrun'
+    np.testing.assert_allclose(third.command, late_plan.commands[1])

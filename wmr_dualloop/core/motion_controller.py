@@ -11,7 +11,9 @@ Each :meth:`MotionController.step` at ``t = k h``:
 
 ``controller: lmpc`` and ``mpc`` solve every step; ``lmpc-triggered`` applies the condition.
 When a solve fails (infeasible problem or backend error) the stored plan is shifted on if one
-is left, else the previous command is held, clipped to the bounds; both are counted.
+is left, else the previous command is held, clipped to the bounds (``fallback``, counted in
+``failures``). A solve that takes longer than ``solve_budget`` is too late for its period: the
+stored plan covers the step and the new one takes over from the next (``overrun``, counted).
 """
 
 import dataclasses
@@ -28,6 +30,11 @@ from .trigger import PERIODIC, START, SolutionCondition, TriggerConfig
 from .validation import Validated, spec
 
 CONTROLLERS = ('lmpc-triggered', 'lmpc', 'mpc')
+STORED = 'stored'
+FALLBACK = 'fallback'
+OVERRUN = 'overrun'
+# Every reason an outer step can give, in the order of their numeric codes (status topics).
+REASONS = (STORED, START, PERIODIC, 'exhausted', 'deviation', FALLBACK, OVERRUN)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -35,6 +42,9 @@ class MotionConfig(Validated):
     """Which outer-loop controller runs, with its QP and trigger settings."""
 
     controller: str = spec('outer-loop controller', 'lmpc-triggered', choices=CONTROLLERS)
+    solve_budget: float = spec('longest useful solve; a slower solution is adopted one step '
+                               'late [s]; 0 means the period h', 0.0, lo=0.0, hi=60.0,
+                               live=True)
     lmpc: LmpcConfig = dataclasses.field(default_factory=LmpcConfig)
     trigger: TriggerConfig = dataclasses.field(default_factory=TriggerConfig)
 
@@ -46,7 +56,7 @@ class MotionOutput(NamedTuple):
     error: np.ndarray            # (3,) q~(k) = [e_x, e_y, e_theta]
     reference: np.ndarray        # (5,) [x_r, y_r, theta_r, v_r, omega_r] at t
     solved: bool                 # a QP was solved this step
-    reason: str                  # start/periodic/exhausted/deviation, or 'stored'/'fallback'
+    reason: str                  # one of REASONS
     steps_since_solve: int       # ell after this step's decision
     deviation: float             # ||q~(k) - q~*(k|k-ell)||, nan right after a solve
     threshold: float             # kappa c(ell) varpi, nan when not applicable
@@ -74,6 +84,7 @@ class MotionController:
         lmpc = config.lmpc
         predictor = MpcController if config.controller == 'mpc' else LmpcController
         self.predictor = predictor(lmpc, command_ramp)
+        self._budget = config.solve_budget or lmpc.period
         self.condition = SolutionCondition(config.trigger, lmpc.period, lmpc.control_horizon,
                                            lmpc.v_max, lmpc.omega_max, half_track)
         self._window = lmpc.prediction_horizon + 2
@@ -87,6 +98,7 @@ class MotionController:
         self.previous_command = np.array(previous_command, dtype=float)
         self.solves = 0
         self.failures = 0
+        self.overruns = 0
 
     def _reference_window(self, t):
         """``[x, y, theta, v, omega]`` (5, N_p + 2) of the reference at ``t + h (-1 .. N_p)``.
@@ -127,20 +139,28 @@ class MotionController:
             deviation = float(np.linalg.norm(error - self.plan.predicted_errors[steps]))
             threshold = self.condition.threshold(steps)
             reason = self.condition.reason(steps, deviation)
-        solved = False
+        solved, late = False, None
         if reason is not None:
             previous_feedback = ref[3:, 0] - self.previous_command
             try:
-                self.plan = self.predictor.solve(error, previous_feedback, window)
-                self.steps_since_solve = steps = 0
-                self.solves += 1
-                solved = True
+                plan = self.predictor.solve(error, previous_feedback, window)
             except SolverError:
                 self.failures += 1
-                reason = 'fallback'
+                reason = FALLBACK
+            else:
+                self.solves += 1
+                solved = True
+                stored_left = self.plan is not None and steps < len(self.plan.feedback)
+                if plan.solve_time > self._budget and stored_left:
+                    # Too late for this period: the stored sequence covers it, and the new
+                    # plan takes over from the next step, as an asynchronous solver's would.
+                    self.overruns += 1
+                    reason, late = OVERRUN, plan
+                else:
+                    self.plan, steps = plan, 0
         else:
-            reason = 'stored'
-        if solved or (self.plan is not None and steps < len(self.plan.feedback)):
+            reason = STORED
+        if self.plan is not None and steps < len(self.plan.feedback):
             self.steps_since_solve = steps
             command = reference_velocity - self.plan.feedback[steps]
         else:
@@ -148,5 +168,8 @@ class MotionController:
             command = np.clip(self.previous_command, -bounds, bounds)
             self.plan = None
         self.previous_command = command
-        return MotionOutput(command, error, now, solved, reason, self.steps_since_solve,
-                            deviation, threshold, time.perf_counter() - start, self.plan)
+        output = MotionOutput(command, error, now, solved, reason, self.steps_since_solve,
+                              deviation, threshold, time.perf_counter() - start, self.plan)
+        if late is not None:
+            self.plan, self.steps_since_solve = late, 0
+        return output

@@ -1,6 +1,6 @@
 """Print the README's parameter tables (markdown) from the configuration dataclasses.
 
-    python -m wmr_dualloop.tools.parameter_table
+    python -m wmr_dualloop.tools.parameter_table [--update README.md]
 
 One table per node section, generated from the same specs that validate the YAML and declare
 the ROS parameters, so the documentation cannot drift from the code (a test checks the README
@@ -45,9 +45,26 @@ def markdown():
     return '\n'.join(parts)
 
 
-def main():
-    """Print the tables."""
-    sys.stdout.write(markdown())
+BEGIN, END = '<!-- parameters:begin -->\n', '<!-- parameters:end -->\n'
+
+
+def update(path):
+    """Replace the text between the BEGIN and END markers of ``path`` with the tables."""
+    with open(path, encoding='utf-8') as stream:
+        text = stream.read()
+    head, rest = text.split(BEGIN, 1)
+    _, tail = rest.split(END, 1)
+    with open(path, 'w', encoding='utf-8') as stream:
+        stream.write(head + BEGIN + markdown() + END + tail)
+
+
+def main(argv=None):
+    """Print the tables, or write them into a file with ``--update FILE``."""
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ['--update'] and len(argv) == 2:
+        update(argv[1])
+    else:
+        sys.stdout.write(markdown())
     return 0
 
 
