@@ -16,10 +16,11 @@ import numpy as np  # noqa: E402
 from ..core.lmpc import LmpcConfig, LmpcController, ReferenceWindow  # noqa: E402
 
 
-def save(fig, out_dir, name):
+def save(fig, out_dir, name, tight=True):
     """Write ``fig`` as ``out_dir/name`` and close it; return the path."""
     path = os.path.join(out_dir, name)
-    fig.tight_layout()
+    if tight:
+        fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)
     return path

@@ -1,0 +1,106 @@
+"""``wmr-link-study``: tracking against link loss and delay, with and without the stored plan.
+
+    wmr-link-study --config config/paper.yaml [--duration 60] [--out DIR] [--json FILE]
+
+Headless runs of the paper scenario with the outer-to-inner link impaired
+(``force_controller.link``: seeded loss and fixed delay), the inner loop either following the
+newest plan in time (``schedule.follow_plan: true``, the stored sequence) or holding the first
+row of the newest message, as a plain desired-velocity consumer would. Prints the RMS position
+error over 10-60 s for every pair and writes a heat map per mode.
+"""
+
+import argparse
+import sys
+
+import numpy as np
+from tqdm import tqdm
+
+from ..core.config import load_experiment_config
+from ..core.metrics import compute_metrics
+from ..core.simulation import run_experiment
+from .bench import replace
+from .experiment import write_json
+
+LOSSES = (0.0, 0.1, 0.3, 0.5)
+DELAYS = (0.0, 0.05, 0.1, 0.2)
+
+
+def study(config, duration, losses=LOSSES, delays=DELAYS, seed=1, progress=None):
+    """``{follow_plan: array (len(losses), len(delays)) of RMS [m]}`` and the solve counts."""
+    grids = {}
+    for follow in (True, False):
+        grid = np.empty((len(losses), len(delays)))
+        for i, loss in enumerate(losses):
+            for j, delay in enumerate(delays):
+                case = replace(config, 'force.link', loss=loss, delay=delay, seed=seed)
+                case = replace(case, 'force.schedule', follow_plan=follow)
+                metrics = compute_metrics(run_experiment(case, duration))
+                grid[i, j] = metrics['rms_position_error_m']
+                if progress is not None:
+                    progress(1)
+        grids[follow] = grid
+    return grids
+
+
+def heat_maps(grids, out_dir, losses=LOSSES, delays=DELAYS):
+    """One PNG with a heat map per mode; returns its path."""
+    import os
+
+    from .figures import plt, save
+    os.makedirs(out_dir, exist_ok=True)
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    top = max(float(np.nanmax(g)) for g in grids.values()) * 1e3
+    for ax, (follow, grid) in zip(axes, grids.items()):
+        image = ax.imshow(grid * 1e3, origin='lower', cmap='viridis', vmin=0, vmax=top)
+        ax.set_xticks(range(len(delays)))
+        ax.set_xticklabels([f'{d * 1e3:g}' for d in delays])
+        ax.set_yticks(range(len(losses)))
+        ax.set_yticklabels([f'{p * 100:g}' for p in losses])
+        ax.set_xlabel('delay [ms]')
+        ax.set_ylabel('loss [%]')
+        ax.set_title('following the stored plan' if follow else 'holding the last command')
+        for i in range(len(losses)):
+            for j in range(len(delays)):
+                ax.text(j, i, f'{grid[i, j] * 1e3:.2f}', ha='center', va='center',
+                        color='w', fontsize=8)
+    fig.colorbar(image, ax=axes, label='RMS position error 10-60 s [mm]')
+    return save(fig, out_dir, 'link_study.png', tight=False)
+
+
+def table(grids, losses=LOSSES, delays=DELAYS):
+    """Markdown table of both modes."""
+    lines = ['| loss \\ delay | ' + ' | '.join(f'{d * 1e3:g} ms' for d in delays) + ' |',
+             '| --- |' + ' --- |' * len(delays)]
+    for i, loss in enumerate(losses):
+        cells = [f'{grids[True][i, j] * 1e3:.2f} / {grids[False][i, j] * 1e3:.2f}'
+                 for j in range(len(delays))]
+        lines.append(f'| {loss * 100:g} % | ' + ' | '.join(cells) + ' |')
+    return '\n'.join(lines)
+
+
+def main(argv=None):
+    """Entry point of ``wmr-link-study``."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--config', default='config/paper.yaml')
+    parser.add_argument('--duration', type=float, default=60.0)
+    parser.add_argument('--out', help='directory for link_study.png')
+    parser.add_argument('--json', help='write the grids to this JSON file')
+    args = parser.parse_args(argv)
+    config = load_experiment_config(args.config)
+    total = 2 * len(LOSSES) * len(DELAYS)
+    with tqdm(total=total, desc='link study', unit='run', disable=None) as bar:
+        grids = study(config, args.duration, progress=bar.update)
+    print('RMS position error 10-60 s [mm], following the stored plan / holding the last '
+          'command')
+    print(table(grids))
+    if args.out:
+        print(f'wrote {heat_maps(grids, args.out)}')
+    if args.json:
+        write_json(args.json, {'losses': list(LOSSES), 'delays_s': list(DELAYS),
+                               'rms_m_follow_plan': grids[True].tolist(),
+                               'rms_m_hold': grids[False].tolist()})
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
