@@ -46,12 +46,16 @@ def heat_maps(grids, out_dir, losses=LOSSES, delays=DELAYS):
     """One PNG with a heat map per mode; returns its path."""
     import os
 
+    from matplotlib.colors import LogNorm
+
     from .figures import plt, save
     os.makedirs(out_dir, exist_ok=True)
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
-    top = max(float(np.nanmax(g)) for g in grids.values()) * 1e3
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    fig.subplots_adjust(left=0.07, right=0.86, wspace=0.3)
+    values = np.concatenate([g.ravel() for g in grids.values()]) * 1e3
+    norm = LogNorm(vmin=max(float(np.nanmin(values)), 1e-3), vmax=float(np.nanmax(values)))
     for ax, (follow, grid) in zip(axes, grids.items()):
-        image = ax.imshow(grid * 1e3, origin='lower', cmap='viridis', vmin=0, vmax=top)
+        image = ax.imshow(grid * 1e3, origin='lower', cmap='viridis', norm=norm)
         ax.set_xticks(range(len(delays)))
         ax.set_xticklabels([f'{d * 1e3:g}' for d in delays])
         ax.set_yticks(range(len(losses)))
@@ -63,7 +67,8 @@ def heat_maps(grids, out_dir, losses=LOSSES, delays=DELAYS):
             for j in range(len(delays)):
                 ax.text(j, i, f'{grid[i, j] * 1e3:.2f}', ha='center', va='center',
                         color='w', fontsize=8)
-    fig.colorbar(image, ax=axes, label='RMS position error 10-60 s [mm]')
+    fig.colorbar(image, cax=fig.add_axes([0.89, 0.15, 0.02, 0.7]),
+                 label='RMS position error 10-60 s [mm]')
     return save(fig, out_dir, 'link_study.png', tight=False)
 
 
