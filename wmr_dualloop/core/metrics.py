@@ -13,7 +13,8 @@ figures for identical runs. Definitions (all times in seconds of simulated time)
   and ``max_position_error_after_10s_m``, the steady-state peak;
 - ``pulse_recovery_time_s``: time from the pulse mean until ``|e_p|`` and ``|e_theta|`` stay
   below their recovery bands to the end (or 10 s later): 1.5 times their largest value over the
-  5 s before the pulse, but at least 5 mm and 5 mrad; nan without a pulse;
+  5 s before the pulse, but at least 5 mm and 5 mrad; nan without a pulse; with the peaks of
+  ``|e_p|`` and ``|e_theta|`` from the pulse's start to 10 s after it (``pulse_peak_*``);
 - ``eso_max_abs_error_after_8s``: max over both channels of ``|d^ - d|`` (disturbance
   estimate minus the true lumped disturbance, m/s^2 and rad/s^2) after 8 s, outside the pulse
   window; ``eso_max_abs_error_pulse`` is the same max inside it;
@@ -85,7 +86,7 @@ def compute_metrics(trace: Trace, window=(10.0, 60.0), converged_below=0.05):
     in_window = (t >= window[0]) & (t <= window[1])
     rms = float(np.sqrt(np.mean(e_pos[in_window] ** 2))) if in_window.any() else float('nan')
     after = t >= convergence if np.isfinite(convergence) else np.zeros_like(t, bool)
-    recovery = float('nan')
+    recovery = peak_position = peak_heading = float('nan')
     if pulse and pulse[1] < end:
         centre = (pulse[0] + pulse[1]) / 2.0
         before = (t >= centre - 5.0) & (t < pulse[0])
@@ -95,6 +96,9 @@ def compute_metrics(trace: Trace, window=(10.0, 60.0), converged_below=0.05):
         outside = (e_pos >= band_p) | (e_head >= band_h)
         recovery = _first_time_staying_below(t, outside.astype(float), 0.5, horizon)
         recovery = max(recovery - centre, 0.0) if np.isfinite(recovery) else float('nan')
+        response = (t >= pulse[0]) & (t <= horizon)
+        peak_position = float(e_pos[response].max())
+        peak_heading = float(e_head[response].max())
     eso_error = np.abs(trace.estimate[:, 1::2] - trace.disturbance).max(axis=1)
     late = t >= 8.0
     in_pulse = (t >= pulse[0]) & (t <= pulse[1]) if pulse else np.zeros_like(t, bool)
@@ -112,6 +116,8 @@ def compute_metrics(trace: Trace, window=(10.0, 60.0), converged_below=0.05):
             float(e_head[after].max()) if after.any() else float('nan'),
         'final_position_error_m': float(e_pos[-1]),
         'pulse_recovery_time_s': recovery,
+        'pulse_peak_position_error_m': peak_position,
+        'pulse_peak_heading_error_rad': peak_heading,
         'max_abs_torque_nm': float(np.abs(trace.torques).max()),
         'eso_max_abs_error_after_8s':
             float(eso_error[late & ~in_pulse].max(initial=0.0)),
