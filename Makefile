@@ -15,8 +15,13 @@ $(STAMP): setup.py setup.cfg constraints.txt
 	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[ros,solvers,test]'
 	touch $(STAMP)
 
+# The paper's scenario through the real ROS graph (three processes, lockstep), recorded to
+# MCAP, then analysed from the recording alone.
 demo: $(STAMP)
-	$(BIN)/wmr-experiment --config config/paper.yaml --out results/paper --json results/paper/metrics.json
+	mkdir -p results/paper
+	$(BIN)/wmr-launch --config config/paper.yaml --mode lockstep --duration 60 \
+		--json results/paper/metrics.json --record results/paper/run.mcap
+	$(BIN)/wmr-analyze results/paper/run.mcap --out results/paper --json results/paper/analyzed.json
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

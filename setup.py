@@ -5,6 +5,7 @@ from glob import glob
 from setuptools import find_packages, setup
 
 package_name = 'wmr_dualloop'
+NODE_EXECUTABLES = ('lmpc_node', 'force_controller_node', 'plant_sim_node', 'recorder_node')
 
 setup(
     name=package_name,
@@ -14,6 +15,9 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', glob('config/*.yaml')),
+        # `ros2 run` looks in lib/<package>: colcon puts the console scripts there (setup.cfg),
+        # pip puts them in bin/, so these shims make `ros2 run` work after `pip install .` too.
+        ('lib/' + package_name, ['scripts/' + name for name in NODE_EXECUTABLES]),
     ],
     python_requires='>=3.11',
     install_requires=[
@@ -24,12 +28,15 @@ setup(
         'clarabel>=0.9',
         'matplotlib>=3.8',
         'tqdm>=4.66',
+        'mcap>=1.6',
+        'rosbags>=0.11',
     ],
     extras_require={
         # On a ROS 2 Jazzy install these come from the distribution; pip users take the wheels.
         'ros': ['ros-jazzy-rclpy[fastrtps]', 'ros-jazzy-common-interfaces'],
         'solvers': ['daqp', 'quadprog', 'osqp'],
-        'test': ['pytest', 'flake8'],
+        'test': ['pytest', 'flake8', 'hypothesis', 'mcap-ros2-support>=0.6',
+                 'colcon-common-extensions'],
     },
     zip_safe=True,
     maintainer='wmr_dualloop maintainers',
@@ -41,6 +48,10 @@ setup(
         'console_scripts': [
             'wmr-experiment = wmr_dualloop.tools.experiment:main',
             'wmr-bench = wmr_dualloop.tools.bench:main',
-        ],
+            'wmr-launch = wmr_dualloop.tools.launch:main',
+            'wmr-graph-bench = wmr_dualloop.tools.graph_bench:main',
+            'wmr-analyze = wmr_dualloop.tools.analyze:main',
+            'wmr-link-study = wmr_dualloop.tools.link_study:main',
+        ] + [f'{name} = wmr_dualloop.nodes.{name}:main' for name in NODE_EXECUTABLES],
     },
 )

@@ -17,6 +17,7 @@
         petal_factor: 3
     timing:
       inner_period: 0.01        # inner loop 100 Hz (ours; the paper gives no rate)
+      outer_period: 0.2         # h as the other nodes know it; must equal lmpc.period
       command_ramp: 0.1         # smoothstep of each new desired velocity (ours)
 
 /**/lmpc:

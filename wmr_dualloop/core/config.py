@@ -33,12 +33,30 @@ from .validation import Validated, spec
 
 @dataclasses.dataclass(frozen=True)
 class TimingConfig(Validated):
-    """Inner-loop period and command smoothing."""
+    """Inner-loop period, the outer period the inner loop expects, and command smoothing.
+
+    ``outer_period`` is the LMPC's h seen from the other nodes: the force controller needs it
+    to know, in lockstep, at which odometry stamps a new plan must arrive before it answers
+    (and the ramp must fit in it). It must equal ``lmpc.period`` (checked by
+    :class:`ExperimentConfig` and by the lmpc node).
+    """
 
     inner_period: float = spec('inner-loop (odometry and torque) period [s]', 0.01,
                                lo=1e-4, hi=1.0)
+    outer_period: float = spec('outer-loop period h as the other nodes know it; must equal '
+                               'lmpc.period [s]', 0.2, lo=1e-3, hi=10.0)
     command_ramp: float = spec('smoothstep ramp of each new desired velocity in the inner loop, '
                                'known to the LMPC model [s]', 0.1, lo=0.0, hi=10.0)
+
+    def __post_init__(self):
+        super().__post_init__()
+        if self.command_ramp > self.outer_period:
+            raise ConfigError(f'command_ramp={self.command_ramp!r}: out of range, allowed '
+                              f'[0, outer_period={self.outer_period!r}]')
+        ratio = self.outer_period / self.inner_period
+        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+            raise ConfigError(f'outer_period={self.outer_period!r}: must be a whole multiple '
+                              f'of inner_period={self.inner_period!r}')
 
 
 @dataclasses.dataclass(frozen=True)
@@ -71,6 +89,9 @@ class ExperimentConfig:
     scenario: ScenarioConfig = dataclasses.field(default_factory=ScenarioConfig)
 
     def __post_init__(self):
+        if abs(self.timing.outer_period - self.motion.lmpc.period) > 1e-12:
+            raise ConfigError(f'timing.outer_period={self.timing.outer_period!r}: must equal '
+                              f'lmpc.period={self.motion.lmpc.period!r} (set both)')
         if self.timing.command_ramp > self.motion.lmpc.period:
             raise ConfigError(f'timing.command_ramp={self.timing.command_ramp!r}: out of range, '
                               f'allowed [0, lmpc.period={self.motion.lmpc.period!r}]')

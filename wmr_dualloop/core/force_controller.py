@@ -30,7 +30,7 @@ from .command_schedule import CommandSchedule, ScheduleConfig
 from .eso import EsoConfig, ExtendedStateObserver
 from .link import LinkConfig
 from .plant import ModelConfig, split_wheel_torques, wheel_sum_difference
-from .validation import Validated, spec
+from .validation import Validated, check_live_change, spec
 
 
 @dataclasses.dataclass(frozen=True)
@@ -74,6 +74,15 @@ class ForceController:
         self.sliding = SlidingModeController(config.aismc, gains)
         self.schedule = CommandSchedule(config.schedule)
         self.reset()
+
+    def reconfigure(self, config: ForceConfig):
+        """Swap in ``config``, which may differ from the current one in live fields only
+        (gains, schedule, torque limit); observer, surface and plan state are kept."""
+        check_live_change(self.config, config)
+        self.config = config
+        self.observer.config = config.eso
+        self.sliding.config = config.aismc
+        self.schedule.config = config.schedule
 
     def reset(self):
         """Forget all state; the next :meth:`step` initialises from its measurement."""

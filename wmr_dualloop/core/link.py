@@ -8,6 +8,7 @@ the same fate in the headless runner and in the ROS graph.
 """
 
 import dataclasses
+import heapq
 
 import numpy as np
 
@@ -47,3 +48,58 @@ class Link:
             self.lost += 1
             return None
         return stamp + cfg.delay + cfg.jitter * extra
+
+
+_REMEMBERED = 256
+
+
+class Inbox:
+    """Outer-loop plans on their way into the inner loop through a :class:`Link`.
+
+    What the headless runner does inline, for a receiver that gets each plan as a message
+    (the force controller node): the first message of a stamp draws that plan's fate (lost,
+    or its arrival time); a later message of the same stamp with more rows (the full plan
+    after the bare desired velocity) replaces the content while it is still on its way.
+    :meth:`due` hands over, oldest arrival first, every plan that has arrived by ``t``.
+    """
+
+    def __init__(self, config: LinkConfig):
+        self.link = Link(config)
+        self._pending = []
+        self._entries = {}
+        self._sequence = 0
+        self._forgotten = float('-inf')
+
+    def receive(self, stamp, commands, offsets=(0.0,)):
+        """Take a plan ``commands`` (m, 2) valid from ``stamp + offsets``."""
+        stamp = float(stamp)
+        commands = np.atleast_2d(np.asarray(commands, dtype=float))
+        entry = self._entries.get(stamp)
+        if entry is None and stamp <= self._forgotten:
+            return
+        if entry is not None:
+            if entry[1] is not None and len(commands) > len(entry[1]):
+                entry[1], entry[2] = commands, np.asarray(offsets, dtype=float)
+            return
+        arrival = self.link.transmit(stamp)
+        entry = [stamp, commands, np.asarray(offsets, dtype=float)]
+        self._entries[stamp] = entry
+        if len(self._entries) > 2 * _REMEMBERED:
+            # Old stamps only need to be recognised as old: keep the newest ones.
+            keep = sorted(self._entries)[-_REMEMBERED:]
+            self._forgotten = max(self._forgotten, min(keep) - 1e-9)
+            self._entries = {s: self._entries[s] for s in keep}
+        if arrival is None:
+            entry[1] = None
+            return
+        heapq.heappush(self._pending, (arrival, self._sequence, entry))
+        self._sequence += 1
+
+    def due(self, t):
+        """``[(stamp, commands, offsets), ...]`` that have arrived by ``t``."""
+        out = []
+        while self._pending and self._pending[0][0] <= t + 1e-9:
+            _, _, entry = heapq.heappop(self._pending)
+            out.append(tuple(entry))
+            entry[1] = None     # delivered: a later copy of the same stamp is ignored
+        return out

@@ -27,7 +27,7 @@ from .lmpc import LmpcConfig, LmpcController, Plan, ReferenceWindow
 from .mpc import MpcController
 from .trajectories import pose_error
 from .trigger import PERIODIC, START, SolutionCondition, TriggerConfig
-from .validation import Validated, spec
+from .validation import Validated, check_live_change, spec
 
 CONTROLLERS = ('lmpc-triggered', 'lmpc', 'mpc')
 STORED = 'stored'
@@ -79,17 +79,29 @@ class MotionController:
     """LMPC (optionally triggered) or MPC baseline, stepping every ``lmpc.period``."""
 
     def __init__(self, config: MotionConfig, trajectory, half_track, command_ramp=0.0):
-        self.config = config
         self.trajectory = trajectory
-        lmpc = config.lmpc
-        predictor = MpcController if config.controller == 'mpc' else LmpcController
-        self.predictor = predictor(lmpc, command_ramp)
-        self._budget = config.solve_budget or lmpc.period
-        self.condition = SolutionCondition(config.trigger, lmpc.period, lmpc.control_horizon,
-                                           lmpc.v_max, lmpc.omega_max, half_track)
-        self._window = lmpc.prediction_horizon + 2
+        self._half_track = half_track
+        self._command_ramp = command_ramp
+        self._configure(config)
+        self._window = config.lmpc.prediction_horizon + 2
         self._grid = None
         self.reset()
+
+    def _configure(self, config):
+        self.config = config
+        lmpc = config.lmpc
+        predictor = MpcController if config.controller == 'mpc' else LmpcController
+        self.predictor = predictor(lmpc, self._command_ramp)
+        self._budget = config.solve_budget or lmpc.period
+        self.condition = SolutionCondition(config.trigger, lmpc.period, lmpc.control_horizon,
+                                           lmpc.v_max, lmpc.omega_max, self._half_track)
+
+    def reconfigure(self, config: MotionConfig):
+        """Swap in ``config``, which may differ from the current one in live fields only
+        (weights, bounds, trigger, budget); the stored plan, its age and the previous command
+        are kept, so the next step decides on them with the new settings."""
+        check_live_change(self.config, config)
+        self._configure(config)
 
     def reset(self, previous_command=(0.0, 0.0)):
         """Forget the stored plan; ``previous_command`` is eta_c(k-1) (the robot at rest)."""

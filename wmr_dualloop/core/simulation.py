@@ -20,7 +20,7 @@ import time
 
 import numpy as np
 
-from .config import ExperimentConfig
+from .config import ExperimentConfig, ScenarioConfig
 from .disturbances import Disturbance
 from .force_controller import ForceController
 from .link import Link
@@ -32,15 +32,24 @@ from .trajectories import make_trajectory
 
 def initial_state(config: ExperimentConfig, trajectory):
     """The robot's start ``[x, y, theta, v, omega]``: the reference at 0 minus q~(0)."""
+    return scenario_start(config.scenario, trajectory)
+
+
+def scenario_start(scenario: ScenarioConfig, trajectory):
+    """:func:`initial_state` from the scenario alone (what the plant node knows)."""
     ref = trajectory.sample(0.0)
-    e0 = config.scenario.initial_error
-    v0 = config.scenario.initial_velocity
+    e0 = scenario.initial_error
+    v0 = scenario.initial_velocity
     return np.array([ref.x - e0[0], ref.y - e0[1], ref.theta - e0[2], v0[0], v0[1]])
 
 
 def make_plant(config: ExperimentConfig):
     """The simulated robot with its true parameters and disturbance."""
-    scenario = config.scenario
+    return scenario_plant(config.scenario)
+
+
+def scenario_plant(scenario: ScenarioConfig):
+    """:func:`make_plant` from the scenario alone (what the plant node knows)."""
     true_model = scenario.plant.model
     disturbance = Disturbance(scenario.disturbance, true_model.mass, true_model.inertia)
     return Plant(scenario.plant, disturbance)

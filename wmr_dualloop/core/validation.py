@@ -122,3 +122,21 @@ class Validated:
 
     def __post_init__(self):
         check_fields(self)
+
+
+def changed_fields(old, new, prefix=''):
+    """Yield ``(dotted_name, Spec)`` for every leaf field whose value differs between two
+    instances of the same config dataclass (nested configs are walked)."""
+    for f in dataclasses.fields(old):
+        before, after = getattr(old, f.name), getattr(new, f.name)
+        if dataclasses.is_dataclass(before):
+            yield from changed_fields(before, after, f'{prefix}{f.name}.')
+        elif before != after:
+            yield f'{prefix}{f.name}', f.metadata['spec']
+
+
+def check_live_change(old, new):
+    """Raise ConfigError if ``new`` differs from ``old`` in a field that is not live."""
+    fixed = [name for name, record in changed_fields(old, new) if not record.live]
+    if fixed:
+        raise ConfigError(f'{", ".join(fixed)}: cannot change while running (not live)')

@@ -1,0 +1,112 @@
+"""The force controller node on its own: realtime answers, the bounded wait for the plan at an
+outer instant, plans superseding bare desired velocities; the core Inbox it relies on."""
+
+import time
+
+import numpy as np
+import pytest
+
+from conftest import InProcessGraph
+from wmr_dualloop.core.link import Inbox, LinkConfig
+from wmr_dualloop.nodes import qos, seconds_to_ns, set_stamp
+
+
+@pytest.fixture
+def force_alone():
+    graph = InProcessGraph(nodes=('force_controller',), extra={'force_controller': {
+        'mode': 'realtime', 'plan_wait': 0.3, 'use_sim_time': False}})
+    yield graph
+    graph.close()
+
+
+def _publishers(graph):
+    from nav_msgs.msg import Odometry
+    from trajectory_msgs.msg import MultiDOFJointTrajectory
+    node = graph.observer
+    odom = node.create_publisher(Odometry, 'odom', qos('state'))
+    plan = node.create_publisher(MultiDOFJointTrajectory, 'desired_plan', qos('command'))
+    assert graph.spin_until(lambda: odom.get_subscription_count() > 0
+                            and plan.get_subscription_count() > 0, timeout=10)
+    return odom, plan
+
+
+def _odometry(t, v=0.1):
+    from nav_msgs.msg import Odometry
+    msg = Odometry()
+    set_stamp(msg.header.stamp, seconds_to_ns(t))
+    msg.pose.pose.orientation.w = 1.0
+    msg.twist.twist.linear.x = v
+    return msg
+
+
+def _plan(t, rows):
+    from geometry_msgs.msg import Twist
+    from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
+    msg = MultiDOFJointTrajectory()
+    set_stamp(msg.header.stamp, seconds_to_ns(t))
+    for j, (v, w) in enumerate(rows):
+        point = MultiDOFJointTrajectoryPoint()
+        point.velocities = [Twist()]
+        point.velocities[0].linear.x, point.velocities[0].angular.z = v, w
+        set_stamp(point.time_from_start, seconds_to_ns(0.2 * j))
+        msg.points.append(point)
+    return msg
+
+
+def _answered(graph, t):
+    return graph.observer.newest.get('wheel_torques', -1) >= seconds_to_ns(t)
+
+
+def test_realtime_answer_waits_for_the_plan_at_an_outer_instant_but_not_longer(force_alone):
+    graph = force_alone
+    odom, plan = _publishers(graph)
+    odom.publish(_odometry(0.2))                  # an outer instant, no plan yet
+    graph.spin_until(lambda: False, timeout=0.1)
+    assert not _answered(graph, 0.2)
+    plan.publish(_plan(0.2, [(0.5, 0.1), (0.6, 0.1)]))
+    assert graph.spin_until(lambda: _answered(graph, 0.2), timeout=0.15)
+    odom.publish(_odometry(0.21))                 # between outer instants: at once
+    assert graph.spin_until(lambda: _answered(graph, 0.21), timeout=0.15)
+    started = time.monotonic()
+    odom.publish(_odometry(0.4))                  # the plan for 0.4 never comes
+    assert graph.spin_until(lambda: _answered(graph, 0.4), timeout=5.0)
+    assert 0.25 < time.monotonic() - started < 2.0
+    schedule = graph.nodes['force_controller'].controller.schedule
+    assert schedule.stamp == pytest.approx(0.2)
+
+
+def test_inbox_draws_each_plans_fate_once_and_keeps_the_fuller_copy():
+    inbox = Inbox(LinkConfig(delay=0.05))
+    inbox.receive(0.0, [(1.0, 0.0)])
+    inbox.receive(0.0, [(1.0, 0.0), (2.0, 0.0)], [0.0, 0.2])   # the plan after the velocity
+    inbox.receive(0.0, [(9.0, 9.0)])                          # a repeat: ignored
+    assert inbox.due(0.04) == []
+    (stamp, commands, offsets), = inbox.due(0.05)
+    assert stamp == 0.0 and commands.shape == (2, 2)
+    np.testing.assert_array_equal(offsets, [0.0, 0.2])
+    inbox.receive(0.0, [(1.0, 0.0), (2.0, 0.0), (3.0, 0.0)], [0.0, 0.2, 0.4])
+    assert inbox.due(1.0) == [] and inbox.link.sent == 1       # delivered: not again
+    lossy = Inbox(LinkConfig(loss=0.5, seed=3))
+    for k in range(20):
+        lossy.receive(0.2 * k, [(1.0, 0.0)])
+    assert len(lossy.due(10.0)) == 20 - lossy.link.lost and lossy.link.lost > 0
+
+
+@pytest.mark.parametrize('frame, child', [('', ''), ('o', 'base_link'), ('odom', 'b'),
+                                          ('odom_frame', 'base_footprint_x')])
+def test_odometry_read_from_cdr_matches_rclpy(frame, child):
+    from nav_msgs.msg import Odometry
+    from rclpy.serialization import serialize_message
+    from wmr_dualloop.nodes import quaternion_to_yaw, read_odometry, stamp_ns, yaw_to_quaternion
+    msg = Odometry()
+    msg.header.frame_id, msg.child_frame_id = frame, child
+    msg.header.stamp.sec, msg.header.stamp.nanosec = 12, 345_678_901
+    msg.pose.pose.position.x, msg.pose.pose.position.y = 1.25, -3.5
+    yaw_to_quaternion(msg.pose.pose.orientation, 2.9)
+    msg.twist.twist.linear.x, msg.twist.twist.angular.z = 0.4, -0.7
+    msg.twist.twist.linear.y = msg.twist.twist.angular.x = 9.0     # not to be read
+    msg.pose.covariance[0] = msg.twist.covariance[35] = 5.0
+    ns, pose, velocity = read_odometry(serialize_message(msg))
+    assert ns == stamp_ns(msg.header.stamp) == 12_345_678_901
+    assert pose == [1.25, -3.5, quaternion_to_yaw(msg.pose.pose.orientation)]
+    assert velocity == [0.4, -0.7]

@@ -1,0 +1,172 @@
+"""A core :class:`~wmr_dualloop.core.metrics.Trace` from the graph's messages.
+
+Fed with ``(relative topic, message)`` pairs in any order (the launcher's observer now, an
+MCAP recording later; messages are read by attribute only, so decoded recordings work too):
+
+========================  =================================================================
+``odom``                  inner-rate rows: time (stamp), state ``[x, y, theta, v, omega]``
+``reference``             reference ``[x_r, y_r, theta_r, v_r, omega_r]`` (same stamp)
+``wheel_torques``         torques ``[tau_l, tau_r]`` (effort)
+``smoothed_command``      command (twist linear.x, angular.z)
+``velocity_estimate``     ``v^``, ``omega^`` (twist linear.x, angular.z)
+``disturbance_estimate``  ``d^_v``, ``d^_omega`` (accel linear.x, angular.z)
+``disturbance``           true lumped disturbance ``[d_v, d_omega]``
+``lmpc_status``           outer rows (fields named by ``layout.dim[0].label``)
+``plant_status``          the pulse window (unless given) and the plant's timing figures
+========================  =================================================================
+
+Inner-rate rows are the odometry stamps; the other inner-rate topics are matched to them by
+stamp. A message seen twice (a lockstep retransmission) counts once. Rows at the end that some
+topic has not answered (the run stopped between two messages) are dropped; a row missing in
+the middle raises :class:`TraceError`, or with ``complete=False`` is dropped and counted in
+:attr:`TraceBuilder.dropped`.
+"""
+
+import math
+
+import numpy as np
+
+from ..core.errors import WmrError
+from ..core.metrics import Trace
+from . import PLANT_STATUS_FIELDS, quaternion_to_yaw, stamp_ns
+
+INNER_TOPICS = ('odom', 'reference', 'wheel_torques', 'smoothed_command', 'velocity_estimate',
+                'disturbance_estimate', 'disturbance')
+OUTER_TOPICS = ('lmpc_status',)
+REQUIRED_TOPICS = INNER_TOPICS + OUTER_TOPICS
+TOPICS = REQUIRED_TOPICS + ('plant_status',)
+_OUTER_FIELDS = ('stamp', 'solved', 'step_time', 'solve_time', 'e_x', 'e_y', 'e_theta', 'v_c',
+                 'omega_c')
+
+
+class TraceError(WmrError, ValueError):
+    """The messages do not make a trace; the message says what is missing."""
+
+
+def _odometry(msg):
+    pose, twist = msg.pose.pose, msg.twist.twist
+    return (pose.position.x, pose.position.y, quaternion_to_yaw(pose.orientation),
+            twist.linear.x, twist.angular.z)
+
+
+def _columns(msg, wanted, cache):
+    """Indices of ``wanted`` in a Float64MultiArray whose label names its fields."""
+    label = msg.layout.dim[0].label if msg.layout.dim else ''
+    index = cache.get(label)
+    if index is None:
+        names = label.split(',')
+        missing = [f for f in wanted if f not in names]
+        if missing:
+            raise TraceError(f'status array lacks the field(s) {", ".join(missing)} '
+                             f'(layout label {label!r})')
+        index = cache[label] = [names.index(f) for f in wanted]
+    return index
+
+
+class TraceBuilder:
+    """Collect messages with :meth:`add`; :meth:`trace` returns the :class:`Trace`.
+
+    ``pulse_window`` (s, s) or None; when not given, it is taken from ``plant_status``.
+    """
+
+    def __init__(self, pulse_window=None):
+        self.pulse_window = pulse_window
+        self._pulse_given = pulse_window is not None
+        self._rows = {name: {} for name in INNER_TOPICS}
+        self._outer = {}
+        self._plant = {}
+        self._index = {}
+        self.counts = dict.fromkeys(TOPICS, 0)
+        self.wall_time = float('nan')
+        self.dropped = 0
+
+    def add(self, topic, msg):
+        """Take one message of a relative ``topic``; other topics are ignored."""
+        if topic in self._rows:
+            self._rows[topic][stamp_ns(msg.header.stamp)] = self._values(topic, msg)
+        elif topic == 'lmpc_status':
+            row = [msg.data[i] for i in _columns(msg, _OUTER_FIELDS, self._index)]
+            self._outer[int(round(row[0] * 1e9))] = row
+        elif topic == 'plant_status':
+            row = [msg.data[i] for i in _columns(msg, PLANT_STATUS_FIELDS, self._index)]
+            self._plant[int(round(row[0] * 1e9))] = row
+            if not self._pulse_given:
+                start, end = row[-2], row[-1]
+                self.pulse_window = None if math.isnan(start) else (start, end)
+        else:
+            return
+        self.counts[topic] += 1
+
+    @staticmethod
+    def _values(topic, msg):
+        if topic in ('odom', 'reference'):
+            return _odometry(msg)
+        if topic == 'wheel_torques':
+            return (msg.effort[0], msg.effort[1])
+        if topic in ('smoothed_command', 'velocity_estimate'):
+            return (msg.twist.linear.x, msg.twist.angular.z)
+        return (msg.accel.linear.x, msg.accel.angular.z)
+
+    def missing_topics(self):
+        """The required topics that received no message."""
+        return [t for t in REQUIRED_TOPICS if not self.counts[t]]
+
+    def last_stamp(self, topic):
+        """Newest stamp [s] received on an inner-rate topic or a status topic, or None."""
+        rows = self._rows.get(topic) or {'lmpc_status': self._outer,
+                                         'plant_status': self._plant}.get(topic) or {}
+        return max(rows) / 1e9 if rows else None
+
+    def answered(self):
+        """Odometry stamps [s] answered on every inner-rate topic."""
+        stamps = set(self._rows['odom'])
+        for topic in INNER_TOPICS[1:]:
+            stamps &= self._rows[topic].keys()
+        return np.array(sorted(stamps)) / 1e9
+
+    def plant_status(self):
+        """``{field: array}`` of the plant's status rows in stamp order."""
+        rows = [self._plant[s] for s in sorted(self._plant)]
+        table = np.array(rows, dtype=float).reshape(len(rows), len(PLANT_STATUS_FIELDS))
+        return {name: table[:, i] for i, name in enumerate(PLANT_STATUS_FIELDS)}
+
+    def trace(self, complete=True):
+        """Return the :class:`Trace` of the messages so far."""
+        missing = self.missing_topics()
+        if missing:
+            raise TraceError(f'no messages on {", ".join(missing)}')
+        stamps = np.array(sorted(self._rows['odom']), dtype=np.int64)
+        present = np.ones(stamps.size, dtype=bool)
+        for topic in INNER_TOPICS[1:]:
+            rows = self._rows[topic]
+            here = np.fromiter((s in rows for s in stamps.tolist()), bool, stamps.size)
+            gaps = np.nonzero(~here)[0]
+            if complete and gaps.size and here[gaps[0]:].any():
+                raise TraceError(f'{topic}: no message for the odometry stamp '
+                                 f'{stamps[gaps[0]] * 1e-9:.6f} s')
+            present &= here
+        last = np.nonzero(present)[0]
+        if last.size == 0:
+            raise TraceError('no odometry stamp is answered on every inner-loop topic')
+        keep = present & (np.arange(stamps.size) <= last[-1])
+        self.dropped = int(np.count_nonzero(~keep[:last[-1] + 1]))
+        stamps = stamps[keep]
+        columns = {topic: np.array([self._rows[topic][s] for s in stamps.tolist()], dtype=float)
+                   for topic in INNER_TOPICS}
+        time = stamps / 1e9
+        outer = np.array([self._outer[s] for s in sorted(self._outer)], dtype=float)
+        outer = outer[outer[:, 0] <= time[-1] + 1e-9]
+        state = columns['odom']
+        state[:, 2] = np.unwrap(state[:, 2])
+        estimate = np.column_stack([columns['velocity_estimate'][:, 0],
+                                    columns['disturbance_estimate'][:, 0],
+                                    columns['velocity_estimate'][:, 1],
+                                    columns['disturbance_estimate'][:, 1]])
+        solved = outer[:, 1] > 0.5
+        return Trace(
+            time=time, state=state, reference=columns['reference'],
+            torques=columns['wheel_torques'], command=columns['smoothed_command'],
+            estimate=estimate, disturbance=columns['disturbance'], outer_time=outer[:, 0],
+            outer_command=outer[:, 7:9], outer_error=outer[:, 4:7], solved=solved,
+            step_time=outer[:, 2], solve_time=np.where(solved, outer[:, 3], np.nan),
+            pulse_window=self.pulse_window, wall_time=self.wall_time)

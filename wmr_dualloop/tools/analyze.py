@@ -1,0 +1,194 @@
+"""``wmr-analyze``: the metrics and figures of recorded runs, from their MCAP files alone.
+
+    wmr-analyze run.mcap [--out DIR] [--json FILE]          one run: as wmr-experiment prints
+    wmr-analyze a.mcap b.mcap ... [--out DIR] [--json FILE] runs overlaid, labelled by file,
+                                                            with a side-by-side metrics table
+    wmr-analyze --recover broken.mcap fixed.mcap            finish a file left by a killed
+                                                            recorder (complete chunks kept)
+
+The metrics (same keys as ``wmr-experiment``) and figures (Figs. 5-16 and 18) come from the
+recorded topics; Fig. 17 and the constraint lines need the run's configuration, which the
+recorder stores when given one (``config`` parameter, ``wmr-launch --record``); ``--config``
+supplies or overrides it. Exit code 2 and one line on stderr for a file that is not MCAP, is
+unfinished, or lacks a topic.
+"""
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+import time
+
+from ..core.config import load_experiment_config
+from ..core.errors import WmrError
+from ..core.metrics import compute_metrics
+from ..core.simulation import make_plant
+from ..nodes.trace_builder import REQUIRED_TOPICS, TOPICS, TraceBuilder
+from ..recording.reader import RecordingReadError, iter_messages, open_recording
+from .experiment import format_metrics, write_json
+
+PROG = 'wmr-analyze'
+
+
+class Run:
+    """One analysed recording."""
+
+    def __init__(self, label, recording, config, trace, metrics, seconds):
+        self.label, self.recording, self.config = label, recording, config
+        self.trace, self.metrics, self.seconds = trace, metrics, seconds
+
+
+def recorded_config(recording, override=None):
+    """Return the run's :class:`ExperimentConfig`, or None.
+
+    From the ``override`` path if given, else from the parameter file text the recorder
+    stored (``config_yaml``), with the launcher's ``config_overrides`` (JSON of the
+    ``overrides`` of :func:`load_experiment_config`) applied when recorded.
+    """
+    if override:
+        return load_experiment_config(override)
+    text = recording.metadata.get('config_yaml')
+    if not text:
+        return None
+    try:
+        overrides = json.loads(recording.metadata.get('config_overrides') or '{}')
+    except ValueError:
+        raise WmrError(f'{recording.path}: the recorded config_overrides are not JSON') from None
+    with tempfile.NamedTemporaryFile('w', suffix='.yaml', delete=False) as stream:
+        stream.write(text)
+    try:
+        return load_experiment_config(stream.name, overrides)
+    except WmrError as exc:
+        raise WmrError(f'{recording.path}: the recorded configuration is invalid: {exc}') \
+            from None
+    finally:
+        os.unlink(stream.name)
+
+
+def analyse(path, label=None, namespace=None, config_path=None):
+    """Read one recording; return its :class:`Run`.
+
+    The trace comes from :class:`~wmr_dualloop.nodes.trace_builder.TraceBuilder`, the one the
+    launcher fills live. The pulse window is the recorded ``plant_status``'s, else the
+    configuration's. As the launcher does, ``wall_time_s`` spans the receive times from the
+    first odometry to the last torques and ``realtime_factor`` is simulated over wall time
+    (both nan when the recorder ran on simulated time).
+    """
+    started = time.perf_counter()
+    recording = open_recording(path, namespace)
+    recording.require(REQUIRED_TOPICS)
+    config = recorded_config(recording, config_path)
+    pulse = None
+    if config is not None and not recording.counts.get(recording.absolute('plant_status')):
+        pulse = make_plant(config).disturbance.pulse_window()
+    builder = TraceBuilder(pulse_window=pulse)
+    first = last = None
+    for topic, log_time, msg in iter_messages(recording, TOPICS):
+        builder.add(topic, msg)
+        if topic == 'odom' and first is None:
+            first = log_time
+        elif topic == 'wheel_torques':
+            last = log_time
+    system_clock = recording.metadata.get('clock', 'system') == 'system'
+    if system_clock and first is not None and last is not None:
+        builder.wall_time = (last - first) * 1e-9
+    trace = builder.trace()
+    metrics = compute_metrics(trace)
+    wall = builder.wall_time
+    metrics['realtime_factor'] = float(trace.time[-1] / wall) if wall > 0 else float('nan')
+    return Run(label or os.path.basename(path), recording, config, trace, metrics,
+               time.perf_counter() - started)
+
+
+def _labels(paths):
+    stems = [os.path.splitext(os.path.basename(p))[0] for p in paths]
+    return stems if len(set(stems)) == len(stems) else [os.path.normpath(p) for p in paths]
+
+
+def write_run_figures(runs, out_dir):
+    """Write the trace figures of ``runs`` overlaid, and Fig. 17 if a configuration is known.
+
+    Return ``(paths, notes)``.
+    """
+    from . import figures
+    from .experiment import initial_window
+    config = next((r.config for r in runs if r.config is not None), None)
+    notes = []
+    if config is None:
+        nan = float('nan')
+        bounds, limit = (nan, nan), nan
+        notes.append('no configuration recorded: Fig. 17 and the constraint lines are left '
+                     'out (pass --config FILE)')
+    else:
+        bounds, limit = config.motion.lmpc.velocity_bounds, config.force.torque_limit
+    series = [(r.label, r.trace) for r in runs]
+    paths = figures.trace_figures(series, out_dir, bounds, limit)
+    if config is not None:
+        path, _ = figures.laguerre_cost_sweep(config.motion.lmpc, *initial_window(config),
+                                              out_dir)
+        paths.append(path)
+    return paths, notes
+
+
+def recover_file(source, destination):
+    """``--recover``: print what was kept; return the exit code."""
+    from ..recording.recover import recover
+    result = recover(source, destination)
+    span = (result.last_time - result.first_time) * 1e-9 if result.messages else 0.0
+    state = 'the input was complete' if result.complete else f'stopped at: {result.stopped_at}'
+    print(f'{destination}: {result.messages} messages over {span:.3f} s on '
+          f'{len(result.topics)} topics recovered ({state})')
+    for topic, count in sorted(result.topics.items()):
+        print(f'  {topic}: {count}')
+    return 0
+
+
+def main(argv=None):
+    """Entry point of ``wmr-analyze``."""
+    parser = argparse.ArgumentParser(prog=PROG, description=__doc__.splitlines()[0])
+    parser.add_argument('files', nargs='+', metavar='FILE.mcap', help='recordings')
+    parser.add_argument('--recover', action='store_true',
+                        help='finish an unfinished recording: FILES are BROKEN FIXED')
+    parser.add_argument('--out', help='directory for the PNG figures')
+    parser.add_argument('--json', help='write the metrics to this JSON file')
+    parser.add_argument('--namespace', help='namespace of the recorded graph (default: as '
+                        'recorded)')
+    parser.add_argument('--config', help='ROS parameter file of the run(s) (default: the one '
+                        'stored in the recording)')
+    args = parser.parse_args(argv)
+    try:
+        if args.recover:
+            if len(args.files) != 2:
+                parser.error('--recover takes two files: BROKEN.mcap FIXED.mcap')
+            return recover_file(*args.files)
+        labels = _labels(args.files)
+        runs = [analyse(path, label, args.namespace, args.config)
+                for path, label in zip(args.files, labels)]
+    except (RecordingReadError, WmrError) as exc:
+        print(f'{PROG}: {exc}', file=sys.stderr)
+        return 2
+    if len(runs) == 1:
+        print(format_metrics(runs[0].metrics))
+        payload = runs[0].metrics
+    else:
+        columns = {r.label: r.metrics for r in runs}
+        print(format_metrics(None, columns))
+        payload = columns
+    if args.json:
+        write_json(args.json, payload)
+    if args.out:
+        try:
+            paths, notes = write_run_figures(runs, args.out)
+        except (OSError, WmrError) as exc:
+            print(f'{PROG}: cannot write figures to {args.out}: {exc}', file=sys.stderr)
+            return 2
+        for note in notes:
+            print(f'note: {note}')
+        for path in paths:
+            print(f'wrote {path}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
