@@ -123,7 +123,11 @@ def test_namespaced_lockstep_run_returns_the_metrics_and_leaves_nothing_behind(t
 def test_a_dead_node_makes_the_exit_status_nonzero_while_the_others_run_on(ros_env):
     run = Launcher('--mode', 'realtime', '--duration', '4', env=ros_env)
     pids = run.children()
-    time.sleep(1.5)
+    # Kill the outer loop once the plant runs (it waits for its subscribers before that).
+    deadline = time.monotonic() + 30
+    while 'publishing odometry' not in run.stderr and time.monotonic() < deadline:
+        time.sleep(0.05)
+    time.sleep(0.5)
     os.kill(pids['lmpc'], signal.SIGKILL)
     killed = time.monotonic()
     code = run.finish(timeout=60)

@@ -110,3 +110,51 @@ def test_odometry_read_from_cdr_matches_rclpy(frame, child):
     assert ns == stamp_ns(msg.header.stamp) == 12_345_678_901
     assert pose == [1.25, -3.5, quaternion_to_yaw(msg.pose.pose.orientation)]
     assert velocity == [0.4, -0.7]
+
+
+@pytest.fixture
+def force_now():
+    graph = InProcessGraph(nodes=('force_controller',), extra={'force_controller': {
+        'mode': 'realtime', 'plan_wait': 0.0, 'use_sim_time': False}})
+    yield graph
+    graph.close()
+
+
+def test_malformed_messages_are_dropped_counted_and_never_reach_a_torque(force_now):
+    graph = force_now
+    node = graph.nodes['force_controller']
+    odom, plan = _publishers(graph)
+    plan.publish(_plan(0.2, [(float('nan'), 0.1), (0.6, 0.1)]))
+    odom.publish(_odometry(0.21, v=float('inf')))
+    assert graph.spin_until(lambda: node.filter.dropped.get('odom', 0) == 1
+                            and node.filter.dropped.get('desired_plan', 0) == 1, timeout=5)
+    assert not _answered(graph, 0.21)
+    assert node.controller.schedule.stamp is None or node.controller.schedule.stamp < 0.2
+    plan.publish(_plan(0.2, [(0.5, 0.1), (0.6, 0.1)]))
+    odom.publish(_odometry(0.22))
+    assert graph.spin_until(lambda: _answered(graph, 0.22), timeout=5)
+    odom.publish(_odometry(0.215))                    # a stamp going backwards
+    assert graph.spin_until(lambda: node.filter.dropped.get('odom', 0) == 2, timeout=5)
+    torques = node._torques.effort
+    assert all(np.isfinite(torques)) and max(abs(t) for t in torques) <= 20.0
+
+
+def test_the_plant_drops_malformed_torques():
+    from sensor_msgs.msg import JointState
+    graph = InProcessGraph(nodes=('plant_sim',))
+    try:
+        plant = graph.nodes['plant_sim']
+        publisher = graph.observer.create_publisher(JointState, 'wheel_torques', qos('command'))
+        assert graph.spin_until(lambda: plant.step_index is not None
+                                and publisher.get_subscription_count() > 0, timeout=10)
+        for names, effort in ((['left_wheel_joint'], [1.0]),
+                              (['left_wheel_joint', 'right_wheel_joint'], [float('nan'), 0.0]),
+                              (['right_wheel_joint', 'left_wheel_joint'], [1.0, 0.0])):
+            msg = JointState(name=names, effort=effort)
+            set_stamp(msg.header.stamp, 0)
+            publisher.publish(msg)
+        assert graph.spin_until(lambda: plant.filter.dropped.get('wheel_torques', 0) == 3,
+                                timeout=5)
+        assert plant.step_index == 0              # nothing was integrated
+    finally:
+        graph.close()

@@ -57,6 +57,31 @@ wall seconds between that odometry and the one before; ``applied`` 1 when the to
 time to be integrated over the next period; the disturbance pulse window [s] (nan: none)."""
 
 WHEEL_JOINTS = ('left_wheel_joint', 'right_wheel_joint')
+
+
+class MessageFilter:
+    """Counts and logs (throttled) the messages a node drops as malformed, so that none of them
+    reaches a control law: ``check(what, ok, why)`` returns ``ok``."""
+
+    def __init__(self, node, throttle=5.0):
+        self._logger = node.get_logger()
+        self._throttle = throttle
+        self.dropped = {}
+
+    def check(self, what, ok, why):
+        """Count and log ``what`` as dropped for ``why`` unless ``ok``; return ``ok``."""
+        if not ok:
+            self.dropped[what] = self.dropped.get(what, 0) + 1
+            self._logger.warning(f'dropped {what}: {why} ({self.dropped[what]} so far)',
+                                 throttle_duration_sec=self._throttle)
+        return ok
+
+
+def finite(values):
+    """Whether every number in ``values`` is finite."""
+    return all(math.isfinite(v) for v in values)
+
+
 MODES = ('lockstep', 'realtime')
 
 

@@ -33,7 +33,8 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from ..core.force_controller import ForceController
 from ..core.link import Inbox
-from . import WHEEL_JOINTS, main_loop, qos, read_odometry, set_stamp, stamp_ns
+from . import (WHEEL_JOINTS, MessageFilter, finite, main_loop, qos, read_odometry, set_stamp,
+               stamp_ns)
 from .parameters import ParameterSet
 
 
@@ -69,6 +70,7 @@ class ForceControllerNode(Node):
         self._newest = {'plan': -math.inf, 'velocity': -math.inf}
         self._waiting = None         # lockstep: the odometry waiting for its plan
         self._answered_ns = None     # stamp of the last odometry answered
+        self.filter = MessageFilter(self)
         self._plan_sub = self.create_subscription(
             MultiDOFJointTrajectory, 'desired_plan', self._on_plan, qos('command'))
         self.create_subscription(TwistStamped, 'desired_velocity', self._on_velocity,
@@ -85,8 +87,16 @@ class ForceControllerNode(Node):
 
     def _on_plan(self, msg):
         stamp = stamp_ns(msg.header.stamp) / 1e9
+        if not self.filter.check('desired_plan', all(p.velocities for p in msg.points),
+                                 'a point without velocity'):
+            return
         commands = [(p.velocities[0].linear.x, p.velocities[0].angular.z) for p in msg.points]
         offsets = [stamp_ns(p.time_from_start) / 1e9 for p in msg.points]
+        values = [v for row in commands for v in row]
+        if not self.filter.check('desired_plan', finite(values), 'NaN or Inf velocity') or \
+                not self.filter.check('desired_plan', offsets == sorted(offsets),
+                                      'times not increasing'):
+            return
         if commands:
             self.inbox.receive(stamp, commands, offsets)
             self._newest['plan'] = max(self._newest['plan'], stamp)
@@ -94,6 +104,10 @@ class ForceControllerNode(Node):
 
     def _on_velocity(self, msg):
         stamp = stamp_ns(msg.header.stamp) / 1e9
+        if not self.filter.check('desired_velocity', finite((msg.twist.linear.x,
+                                                             msg.twist.angular.z)),
+                                 'NaN or Inf velocity'):
+            return
         self.inbox.receive(stamp, [(msg.twist.linear.x, msg.twist.angular.z)])
         self._newest['velocity'] = max(self._newest['velocity'], stamp)
         self._retry()
@@ -122,6 +136,10 @@ class ForceControllerNode(Node):
 
     def _on_odom(self, raw):
         ns, _, velocity = read_odometry(raw)
+        if not self.filter.check('odom', finite(velocity), 'NaN or Inf velocity') or \
+                not self.filter.check('odom', self._answered_ns is None
+                                      or ns >= self._answered_ns, 'stamp went backwards'):
+            return
         if ns == self._answered_ns:
             self._publish()   # the plant asks again (a lost message): same answer
             return

@@ -43,8 +43,8 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from ..core.plant import wheel_sum_difference
 from ..core.simulation import scenario_plant, scenario_start
 from ..core.trajectories import make_trajectory
-from . import (PLANT_STATUS_FIELDS, main_loop, qos, seconds_to_ns, set_stamp, stamp_ns,
-               yaw_to_quaternion)
+from . import (PLANT_STATUS_FIELDS, WHEEL_JOINTS, MessageFilter, finite, main_loop, qos,
+               seconds_to_ns, set_stamp, stamp_ns, yaw_to_quaternion)
 from .parameters import ParameterSet
 
 START_POLL = 0.05     # wall s between looks at the subscriber count before the start
@@ -58,6 +58,7 @@ class PlantSimNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__(self.NODE_NAME, **kwargs)
+        self.filter = MessageFilter(self)
         self.parameters = ParameterSet(self, self.NODE_NAME)
         configs = self.parameters.configs
         scenario, self.settings = configs['scenario'], configs['node']
@@ -181,7 +182,12 @@ class PlantSimNode(Node):
         if self.step_index is None or (self.done and self.lockstep):
             return
         ns = stamp_ns(msg.header.stamp)
-        torques = np.array(msg.effort[:2], dtype=float)
+        if not self.filter.check('wheel_torques', tuple(msg.name) == WHEEL_JOINTS
+                                 and len(msg.effort) == 2, 'expected effort for '
+                                 + ', '.join(WHEEL_JOINTS)) or \
+                not self.filter.check('wheel_torques', finite(msg.effort), 'NaN or Inf effort'):
+            return
+        torques = np.array(msg.effort, dtype=float)
         if not self.lockstep:
             current = ns == seconds_to_ns(self.step_index * self.period)
             if ns > self._newest_ns:
