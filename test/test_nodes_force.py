@@ -158,3 +158,21 @@ def test_the_plant_drops_malformed_torques():
         assert plant.step_index == 0              # nothing was integrated
     finally:
         graph.close()
+
+
+def test_the_outer_loop_drops_malformed_odometry():
+    from nav_msgs.msg import Odometry
+    graph = InProcessGraph(nodes=('lmpc',), extra={'lmpc': {'mode': 'lockstep'}})
+    try:
+        lmpc = graph.nodes['lmpc']
+        odom = graph.observer.create_publisher(Odometry, 'odom', qos('state'))
+        assert graph.spin_until(lambda: odom.get_subscription_count() > 0, timeout=10)
+        bad = _odometry(0.0)
+        bad.pose.pose.position.x = float('nan')
+        odom.publish(bad)
+        odom.publish(_odometry(0.2))
+        odom.publish(_odometry(0.1))              # backwards
+        assert graph.spin_until(lambda: lmpc.filter.dropped.get('odom', 0) == 2, timeout=5)
+        assert lmpc.motion.solves == 1            # only the good odometry at 0.2 s was used
+    finally:
+        graph.close()

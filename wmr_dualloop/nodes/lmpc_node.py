@@ -31,8 +31,8 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectory
 from ..core.config import ExperimentConfig
 from ..core.motion_controller import MotionController, planned_sequence
 from ..core.trajectories import make_trajectory
-from . import (LMPC_STATUS_FIELDS, REASON_CODES, main_loop, qos, read_odometry, seconds_to_ns,
-               set_stamp, yaw_to_quaternion)
+from . import (LMPC_STATUS_FIELDS, REASON_CODES, MessageFilter, finite, main_loop, qos,
+               read_odometry, seconds_to_ns, set_stamp, yaw_to_quaternion)
 from .parameters import ParameterSet
 
 PATH_SPACING = 0.1    # s between the poses of reference_path
@@ -50,6 +50,9 @@ def _status_message(fields):
     msg.layout.dim = [MultiArrayDimension(label=','.join(fields), size=len(fields),
                                           stride=len(fields))]
     return msg
+
+
+STALE_ODOMETRY = 0.5    # s without odometry after which the realtime outer loop says so
 
 
 class LmpcNode(Node):
@@ -85,6 +88,7 @@ class LmpcNode(Node):
         self._decided_ns = None      # stamp of the last outer step
         self._decided = ()           # its messages, sent again when its odometry repeats
         self._started = False
+        self.filter = MessageFilter(self)
         self.create_subscription(Odometry, 'odom', self._on_odom, qos('state'), raw=True)
         if not self.lockstep:
             self._timer = self.create_timer(self.period, self._on_timer)
@@ -114,6 +118,11 @@ class LmpcNode(Node):
 
     def _on_odom(self, raw):
         ns, position, velocity = read_odometry(raw)
+        if not self.filter.check('odom', finite(position) and finite(velocity),
+                                 'NaN or Inf pose or velocity') or \
+                not self.filter.check('odom', self._latest is None or ns >= self._latest[0],
+                                      'stamp went backwards'):
+            return
         t = ns / 1e9
         if not self._started:
             self.motion.reset(previous_command=velocity)
@@ -134,6 +143,13 @@ class LmpcNode(Node):
     def _on_timer(self):
         if self._latest is not None and self._latest[0] != self._decided_ns:
             self._decide(*self._latest)
+        elif self._latest is not None:
+            # No new odometry: nothing is commanded, so the inner loop's schedule brings the
+            # robot to rest once the last plan runs out; say so.
+            age = self.get_clock().now().nanoseconds / 1e9 - self._latest[1]
+            if age > STALE_ODOMETRY:
+                self.get_logger().warning(f'no odometry for {age:.2f} s: not commanding motion',
+                                          throttle_duration_sec=2.0)
 
     def _decide(self, ns, t, position):
         """One outer step on the odometry stamped ``ns``; returns the reference at t."""
