@@ -11,10 +11,15 @@ from wmr_dualloop.core.link import Inbox, LinkConfig
 from wmr_dualloop.nodes import qos, seconds_to_ns, set_stamp
 
 
+def _force_graph(plan_wait):
+    """The force controller alone in realtime mode on the wall clock."""
+    return InProcessGraph(nodes=('force_controller',), extra={'force_controller': {
+        'mode': 'realtime', 'plan_wait': plan_wait, 'use_sim_time': False}})
+
+
 @pytest.fixture
 def force_alone():
-    graph = InProcessGraph(nodes=('force_controller',), extra={'force_controller': {
-        'mode': 'realtime', 'plan_wait': 0.3, 'use_sim_time': False}})
+    graph = _force_graph(0.3)
     yield graph
     graph.close()
 
@@ -114,8 +119,7 @@ def test_odometry_read_from_cdr_matches_rclpy(frame, child):
 
 @pytest.fixture
 def force_now():
-    graph = InProcessGraph(nodes=('force_controller',), extra={'force_controller': {
-        'mode': 'realtime', 'plan_wait': 0.0, 'use_sim_time': False}})
+    graph = _force_graph(0.0)
     yield graph
     graph.close()
 
