@@ -92,13 +92,7 @@ class ExperimentConfig:
         if abs(self.timing.outer_period - self.motion.lmpc.period) > 1e-12:
             raise ConfigError(f'timing.outer_period={self.timing.outer_period!r}: must equal '
                               f'lmpc.period={self.motion.lmpc.period!r} (set both)')
-        if self.timing.command_ramp > self.motion.lmpc.period:
-            raise ConfigError(f'timing.command_ramp={self.timing.command_ramp!r}: out of range, '
-                              f'allowed [0, lmpc.period={self.motion.lmpc.period!r}]')
-        ratio = self.motion.lmpc.period / self.timing.inner_period
-        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
-            raise ConfigError(f'lmpc.period={self.motion.lmpc.period!r}: must be a whole '
-                              f'multiple of timing.inner_period={self.timing.inner_period!r}')
+        # TimingConfig has checked the ramp and the inner period against outer_period.
 
     @property
     def outer_every(self):

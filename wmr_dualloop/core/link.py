@@ -56,8 +56,8 @@ _REMEMBERED = 256
 class Inbox:
     """Outer-loop plans on their way into the inner loop through a :class:`Link`.
 
-    What the headless runner does inline, for a receiver that gets each plan as a message
-    (the force controller node): the first message of a stamp draws that plan's fate (lost,
+    Used by the headless runner and the force controller node alike, so both give each plan
+    the same fate: the first message of a stamp draws that plan's fate (lost,
     or its arrival time); a later message of the same stamp with more rows (the full plan
     after the bare desired velocity) replaces the content while it is still on its way.
     :meth:`due` hands over, oldest arrival first, every plan that has arrived by ``t``.

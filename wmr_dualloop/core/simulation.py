@@ -14,8 +14,6 @@ The ROS lockstep mode reproduces exactly this sequence, which is what makes a lo
 equal to :func:`run_experiment` of the same configuration.
 """
 
-import heapq
-import itertools
 import time
 
 import numpy as np
@@ -23,7 +21,7 @@ import numpy as np
 from .config import ExperimentConfig, ScenarioConfig
 from .disturbances import Disturbance
 from .force_controller import ForceController
-from .link import Link
+from .link import Inbox
 from .metrics import Trace
 from .motion_controller import MotionController, planned_sequence
 from .plant import Plant, wheel_sum_difference
@@ -75,14 +73,12 @@ class ClosedLoop:
         cfg = self.config
         period = cfg.timing.inner_period
         h = cfg.motion.lmpc.period
-        link = Link(cfg.force.link)
+        inbox = Inbox(cfg.force.link)
         steps = int(round(duration / period))
         state0 = initial_state(cfg, self.trajectory)
         self.plant.reset(state0)
         self.force.reset()
         self.motion.reset(previous_command=state0[3:])
-        pending = []
-        sequence = itertools.count()
         n = steps + 1
         rec = {name: np.empty((n, width)) for name, width in
                (('state', 5), ('torques', 2), ('command', 2), ('estimate', 4))}
@@ -93,13 +89,9 @@ class ClosedLoop:
             state = self.plant.state
             if j % cfg.outer_every == 0:
                 out = self.motion.step(t, state[:3])
-                arrival = link.transmit(t)
-                if arrival is not None:
-                    heapq.heappush(pending, (arrival, next(sequence), t,
-                                             planned_sequence(out, h)))
+                inbox.receive(t, *planned_sequence(out, h))
                 outer.append((t, out))
-            while pending and pending[0][0] <= t + 1e-9:
-                _, _, stamp, (commands, offsets) = heapq.heappop(pending)
+            for stamp, commands, offsets in inbox.due(t):
                 self.force.offer(stamp, commands, offsets)
             force = self.force.step(t, state[3:])
             rec['state'][j] = state
