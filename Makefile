@@ -7,7 +7,7 @@ STAMP := $(VENV)/.installed
 # No DDS traffic leaves this machine; tests pick their own ROS_DOMAIN_ID on top of this.
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 
-.PHONY: demo test bench lint docs clean
+.PHONY: demo test bench faults lint docs clean
 
 $(STAMP): setup.py setup.cfg constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -28,6 +28,10 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/wmr-bench --config config/paper.yaml --json results/bench.json --out results/bench
+
+# The README's fault table: each fault through the real graph, recorded and measured.
+faults: $(STAMP)
+	$(BIN)/wmr-fault-study --config config/paper.yaml --json results/faults.json
 
 docs: $(STAMP)
 	$(BIN)/python -m wmr_dualloop.tools.parameter_table --update README.md

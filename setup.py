@@ -52,6 +52,7 @@ setup(
             'wmr-graph-bench = wmr_dualloop.tools.graph_bench:main',
             'wmr-analyze = wmr_dualloop.tools.analyze:main',
             'wmr-link-study = wmr_dualloop.tools.link_study:main',
+            'wmr-fault-study = wmr_dualloop.tools.faults:main',
         ] + [f'{name} = wmr_dualloop.nodes.{name}:main' for name in NODE_EXECUTABLES],
     },
 )

@@ -170,6 +170,19 @@ def test_without_a_configuration_fig17_is_skipped_with_a_note(tmp_path):
         tmp_path / 'figs2')
 
 
+def test_rows_a_node_never_published_are_left_out_with_a_note(tmp_path, capsys):
+    config = load_experiment_config(PAPER)
+    messages = trace_messages(run_experiment(config, 2.0))
+    down = [i for i, (topic, msg) in enumerate(messages) if topic == 'reference'
+            and 0.5 < msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9 < 0.8]
+    path = tmp_path / 'gap.mcap'
+    write_recording(path, [m for i, m in enumerate(messages) if i not in set(down)], 177)
+    run = analyse(path)
+    assert len(down) == 29
+    assert run.trace.time.size == 201 - 29 and run.metrics['sim_time_s'] == pytest.approx(2.0)
+    assert '29 odometry stamps without every topic left out' in capsys.readouterr().err
+
+
 def test_the_recorded_configuration_and_its_overrides_are_used(tmp_path):
     config = load_experiment_config(PAPER)
     path = tmp_path / 'overridden.mcap'

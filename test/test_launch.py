@@ -1,4 +1,5 @@
-"""``wmr-launch``: three processes, metrics back, clean stops, node deaths, no orphans."""
+"""``wmr-launch``: three processes, metrics back, clean stops, node deaths and restarts, no
+orphans, link impairment flags."""
 
 import json
 import os
@@ -15,8 +16,12 @@ from conftest import CONFIG
 from wmr_dualloop.core.config import load_experiment_config
 from wmr_dualloop.core.metrics import compute_metrics
 from wmr_dualloop.core.simulation import run_experiment
+from wmr_dualloop.recording.reader import open_recording
+from wmr_dualloop.tools.analyze import recorded_config
+from wmr_dualloop.tools.launch import Child, Launch, main, parse_args, stop_children
 
 STARTED = re.compile(r'\[wmr-launch\] started (\w+) \(pid (\d+)\)')
+RESTARTED = re.compile(r'\[wmr-launch\] restarted (\w+) \(pid (\d+), restart (\d+)\)')
 
 
 class Launcher:
@@ -54,6 +59,12 @@ class Launcher:
                 and self.process.poll() is None:
             time.sleep(0.05)
         return children(self.stderr)
+
+    def wait_for_the_plant(self, timeout=30.0):
+        """Wait until the plant runs (it waits for its subscribers before that)."""
+        deadline = time.monotonic() + timeout
+        while 'publishing odometry' not in self.stderr and time.monotonic() < deadline:
+            time.sleep(0.05)
 
     def finish(self, timeout):
         """Wait for the launcher to end; its exit status."""
@@ -123,10 +134,7 @@ def test_namespaced_lockstep_run_returns_the_metrics_and_leaves_nothing_behind(t
 def test_a_dead_node_makes_the_exit_status_nonzero_while_the_others_run_on(ros_env):
     run = Launcher('--mode', 'realtime', '--duration', '4', env=ros_env)
     pids = run.children()
-    # Kill the outer loop once the plant runs (it waits for its subscribers before that).
-    deadline = time.monotonic() + 30
-    while 'publishing odometry' not in run.stderr and time.monotonic() < deadline:
-        time.sleep(0.05)
+    run.wait_for_the_plant()
     time.sleep(0.5)
     os.kill(pids['lmpc'], signal.SIGKILL)
     killed = time.monotonic()
@@ -164,3 +172,111 @@ def test_sigint_to_the_launcher_stops_cleanly(ros_env):
     assert 'still running' not in err               # SIGINT was enough for every node
     assert 'died' not in err
     assert_no_orphans(pids.values())
+
+
+def test_restart_brings_a_killed_lmpc_back_and_tracking_resumes(tmp_path, ros_env):
+    path = tmp_path / 'metrics.json'
+    started = time.monotonic()
+    run = Launcher('--mode', 'realtime', '--duration', '10', '--restart', '--json', str(path),
+                   env=ros_env)
+    pids = run.children()
+    run.wait_for_the_plant()
+    time.sleep(3.0)
+    os.kill(pids['lmpc'], signal.SIGKILL)
+    code = run.finish(timeout=60)
+    err = run.stderr
+    assert code == 0, err
+    restarted = RESTARTED.findall(err)
+    assert [(name, count) for name, _, count in restarted] == [('lmpc', '1')], err
+    metrics = json.loads(path.read_text())
+    assert metrics['restarts'] == {'lmpc': 1}
+    # The reference comes from the LMPC: without the restart the trace ends at the kill.
+    assert metrics['sim_time_s'] == pytest.approx(10.0)
+    # Measured in seven runs: final error 0.3-3.4 mm against 0.4 mm without the kill, and
+    # 1.7 m at 10 s without the restart, the robot at rest. The new LMPC planned again
+    # 1.7-3.2 simulated s after the kill, the inner loop following the stored plan meanwhile.
+    assert metrics['final_position_error_m'] < 0.02
+    assert metrics['max_abs_torque_nm'] <= load_experiment_config(CONFIG).force.torque_limit
+    assert_no_orphans([*pids.values(), *(int(pid) for _, pid, _ in restarted)])
+    assert time.monotonic() - started < 40
+
+
+def test_a_lockstep_run_carries_on_after_an_lmpc_restart(tmp_path, ros_env):
+    path = tmp_path / 'metrics.json'
+    run = Launcher('--duration', '30', '--restart', '--json', str(path), env=ros_env)
+    pids = run.children()
+    run.wait_for_the_plant()
+    time.sleep(1.0)
+    os.kill(pids['lmpc'], signal.SIGKILL)
+    code = run.finish(timeout=90)
+    err = run.stderr
+    assert code == 0, err
+    metrics = json.loads(path.read_text())
+    assert metrics['restarts'] == {'lmpc': 1} and metrics['sim_time_s'] == pytest.approx(30), err
+    # The plant waited for the outer step the dead LMPC did not finish (sending its odometry
+    # again every stall_timeout); the new LMPC decided on the first odometry it got.
+    headless = compute_metrics(run_experiment(load_experiment_config(CONFIG), 30.0))
+    assert metrics['final_position_error_m'] < 2 * headless['final_position_error_m'] + 1e-3
+    assert metrics['max_abs_torque_nm'] <= load_experiment_config(CONFIG).force.torque_limit
+    restarted = [int(pid) for _, pid, _ in RESTARTED.findall(err)]
+    assert_no_orphans([*pids.values(), *restarted])
+
+
+def test_a_death_beyond_max_restarts_counts(ros_env):
+    launch = Launch(parse_args(['--config', CONFIG, '--restart', '--max-restarts', '1',
+                                '--restart-delay', '0']))
+    launch.children.append(Child('lmpc', [sys.executable, '-c', 'raise SystemExit(3)'],
+                                 ros_env))
+    first = launch.children[0]
+    first.process.wait()
+    assert not launch._check_deaths()           # restarted at once (no delay)
+    second = launch.children[0]
+    assert second is not first and launch.replaced == [first]
+    assert launch.restarts == {'lmpc': 1}
+    second.process.wait()
+    assert launch._check_deaths()               # the limit: a death as without --restart
+    assert launch.deaths == [('lmpc', 3)] and launch.children == [second]
+    stop_children(launch.children + launch.replaced)
+    assert_no_orphans([first.pid, second.pid])
+
+
+def test_restart_never_restarts_the_plant(ros_env):
+    run = Launcher('--mode', 'realtime', '--duration', '30', '--restart', env=ros_env)
+    pids = run.children()
+    run.wait_for_the_plant()
+    time.sleep(0.5)
+    os.kill(pids['plant_sim'], signal.SIGKILL)
+    killed = time.monotonic()
+    code = run.finish(timeout=40)
+    err = run.stderr
+    assert code == 1, err
+    assert 'plant_sim died (exit status -9); not restarted' in err
+    assert not RESTARTED.findall(err)
+    # Abandoned for want of progress, not at the end of the 30 s run.
+    assert 'no progress for 3 s' in err
+    assert time.monotonic() - killed < 15.0
+    assert_no_orphans(pids.values())
+
+
+def test_link_flags_reach_the_node_the_config_and_the_recording(tmp_path, ros_env):
+    path, recording = tmp_path / 'metrics.json', tmp_path / 'run.mcap'
+    run = Launcher('--duration', '3', '--link-loss', '0.3', '--link-delay', '0.05',
+                   '--link-seed', '3', '--link-outage', '1.0', '2.0', '--json', str(path),
+                   '--record', str(recording), env=ros_env)
+    code = run.finish(timeout=120)
+    assert code == 0, run.stderr
+    assert_no_orphans(children(run.stderr).values())
+    metrics = json.loads(path.read_text())
+    link = {'loss': 0.3, 'delay': 0.05, 'seed': 3, 'outage': [1.0, 2.0]}
+    config = load_experiment_config(CONFIG, {'force_controller': {'link': link}})
+    headless = compute_metrics(run_experiment(config, 3.0))
+    perfect = compute_metrics(run_experiment(load_experiment_config(CONFIG), 3.0))
+    assert metrics['final_position_error_m'] == pytest.approx(
+        headless['final_position_error_m'], abs=1e-6)
+    assert abs(headless['final_position_error_m'] - perfect['final_position_error_m']) > 1e-3
+    assert recorded_config(open_recording(str(recording))) == config
+
+
+def test_a_link_flag_out_of_range_is_a_configuration_error(capsys):
+    assert main(['--config', CONFIG, '--link-loss', '1.5']) == 2
+    assert 'configuration error: link.loss=1.5: out of range' in capsys.readouterr().err

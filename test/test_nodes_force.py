@@ -164,6 +164,40 @@ def test_the_plant_drops_malformed_torques():
         graph.close()
 
 
+def test_the_realtime_plant_stops_applying_torques_that_stop_coming():
+    from sensor_msgs.msg import JointState
+    graph = InProcessGraph(nodes=('plant_sim',), extra={'plant_sim': {'mode': 'realtime'}})
+    try:
+        plant = graph.nodes['plant_sim']
+        publisher = graph.observer.create_publisher(JointState, 'wheel_torques', qos('command'))
+        assert graph.spin_until(lambda: plant.step_index is not None
+                                and publisher.get_subscription_count() > 0, timeout=10)
+
+        def answer(seconds):
+            """Answer every odometry for ``seconds``; the last stamp answered [s]."""
+            end = time.monotonic() + seconds
+            while time.monotonic() < end:
+                stamp = plant.step_index * plant.period
+                msg = JointState(name=['left_wheel_joint', 'right_wheel_joint'],
+                                 effort=[2.0, 1.0])
+                set_stamp(msg.header.stamp, seconds_to_ns(stamp))
+                publisher.publish(msg)
+                graph.spin_until(lambda: False, timeout=0.005)
+            return stamp
+        last = answer(0.3)
+        assert not plant.torques_expired
+        np.testing.assert_array_equal(plant._applied, [2.0, 1.0])
+        assert graph.spin_until(lambda: plant.torques_expired, timeout=2.0)
+        expired_at = plant.step_index * plant.period
+        assert 0.1 <= expired_at - last <= 0.1 + 0.06     # torque_timeout, scheduler slack
+        np.testing.assert_array_equal(plant._applied, 0.0)
+        answer(0.1)
+        assert not plant.torques_expired
+        np.testing.assert_array_equal(plant._applied, [2.0, 1.0])
+    finally:
+        graph.close()
+
+
 def test_the_outer_loop_drops_malformed_odometry():
     from nav_msgs.msg import Odometry
     graph = InProcessGraph(nodes=('lmpc',), extra={'lmpc': {'mode': 'lockstep'}})
@@ -178,5 +212,65 @@ def test_the_outer_loop_drops_malformed_odometry():
         odom.publish(_odometry(0.1))              # backwards
         assert graph.spin_until(lambda: lmpc.filter.dropped.get('odom', 0) == 2, timeout=5)
         assert lmpc.motion.solves == 1            # only the good odometry at 0.2 s was used
+    finally:
+        graph.close()
+
+
+def test_the_outer_loop_stops_commanding_motion_when_the_odometry_goes_stale():
+    from geometry_msgs.msg import TwistStamped
+    from nav_msgs.msg import Odometry
+    from rclpy.serialization import deserialize_message
+    from std_msgs.msg import Float64MultiArray
+
+    from wmr_dualloop.nodes import LMPC_STATUS_FIELDS, REASON_CODES, stamp_ns
+    graph = InProcessGraph(nodes=('lmpc',), extra={'lmpc': {
+        'mode': 'realtime', 'use_sim_time': False, 'odometry_timeout': 0.3}})
+    try:
+        lmpc = graph.nodes['lmpc']
+        odom = graph.observer.create_publisher(Odometry, 'odom', qos('state'))
+        commands = []
+        graph.observer.create_subscription(
+            TwistStamped, 'desired_velocity', lambda m: commands.append(
+                (stamp_ns(m.header.stamp), m.twist.linear.x, m.twist.angular.z)),
+            qos('command'))
+        assert graph.spin_until(lambda: odom.get_subscription_count() > 0, timeout=10)
+
+        def feed(seconds):
+            end = time.monotonic() + seconds
+            while time.monotonic() < end:
+                msg = _odometry(lmpc.get_clock().now().nanoseconds / 1e9, v=0.6)
+                msg.twist.twist.angular.z = -0.45
+                odom.publish(msg)
+                graph.spin_until(lambda: False, timeout=0.05)
+
+        def status_rows():
+            rows = [deserialize_message(raw, Float64MultiArray).data
+                    for topic, raw in graph.observer.received if topic == 'lmpc_status']
+            return np.array(rows).reshape(-1, len(LMPC_STATUS_FIELDS))
+
+        feed(0.6)
+        moving = len(commands)
+        assert moving >= 2 and not lmpc.stale
+        graph.spin_until(lambda: False, timeout=1.5)          # no odometry: stale by 0.3 s
+        assert lmpc.stale
+        column = dict(zip(LMPC_STATUS_FIELDS, status_rows().T))
+        stale = column['reason_code'] == REASON_CODES['stale']
+        assert 4 <= stale.sum() <= 9                          # one row every h = 0.2 s
+        assert np.all(np.isnan(column['e_x'][stale]))
+        assert np.all(column['odometry_age'][stale] > 0.3)
+        stopping = np.array(commands[moving - 1:])
+        assert np.all(np.diff(stopping[:, 0]) > 0)            # stamps keep increasing
+        steps = np.abs(np.diff(stopping[:, 1:], axis=0))
+        assert np.all(steps <= np.array([0.2, 0.5]) + 1e-12)  # within dv_max, domega_max
+        np.testing.assert_array_equal(stopping[-3:, 1:], 0.0)  # at rest, and held there
+        solves = lmpc.motion.solves
+        feed(0.3)                                             # odometry is back
+        assert not lmpc.stale
+        rows = status_rows()[stale.size:]
+        rows = rows[np.argmax(rows[:, 2] != REASON_CODES['stale']):]   # a last stale tick
+        column = dict(zip(LMPC_STATUS_FIELDS, rows.T))
+        assert column['reason_code'][0] == REASON_CODES['start'] and column['solved'][0] == 1
+        assert np.all(column['reason_code'] != REASON_CODES['stale'])
+        assert lmpc.motion.solves > solves                    # counts go on across the gap
     finally:
         graph.close()

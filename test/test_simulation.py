@@ -76,6 +76,24 @@ def test_lost_messages_are_bridged_by_the_stored_plan():
     assert run(True, 0.5) < run(False, 0.5)
 
 
+def test_a_link_outage_brings_the_robot_to_rest_and_tracking_resumes_after_it():
+    config = load_experiment_config(PAPER, {'force_controller': {'link': {
+        'outage': [12.0, 20.0]}}})
+    trace = run_experiment(config, 36.0)
+    speed = np.abs(trace.state[:, 3])
+    error = np.hypot(*(trace.reference[:, :2] - trace.state[:, :2]).T)
+    # The last plan through is stamped 11.8 s; the inner loop follows its N_p rows open loop
+    # (the last begins at 11.8 + (N_p - 1) h), then the command timeout runs out.
+    timeout = 11.8 + (config.motion.lmpc.prediction_horizon - 1) * 0.2 \
+        + config.force.schedule.command_timeout
+    assert speed[np.searchsorted(trace.time, 11.8)] > 0.1     # it was moving
+    assert error[(trace.time >= 11.8) & (trace.time < timeout)].max() < 0.05  # on the plan
+    assert np.all(speed[(trace.time >= timeout + 3.0) & (trace.time < 20.0)] < 0.05)
+    assert np.abs(trace.torques).max() <= config.force.torque_limit
+    assert error[np.searchsorted(trace.time, 20.0)] > 1.0     # the reference went on
+    assert error[trace.time >= 32.0].max() < 0.01             # caught up again (v_max)
+
+
 def test_outer_period_must_be_a_multiple_of_the_inner_period():
     with pytest.raises(ConfigError, match='inner_period'):
         load_experiment_config(None, {'shared': {'timing': {'inner_period': 0.03}}})

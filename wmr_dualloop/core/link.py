@@ -4,7 +4,9 @@ The paper ran its outer loop on a workstation over Wi-Fi and names packet loss a
 why its errors did not converge to zero. Message n (counted from 0) is lost with probability
 ``loss`` and otherwise delayed by ``delay + U(0, jitter)``; both draws come from
 ``numpy.random.default_rng([seed, n])``, so a run is reproducible and the same message meets
-the same fate in the headless runner and in the ROS graph.
+the same fate in the headless runner and in the ROS graph. ``outage = [start, end)`` loses
+every message stamped in that window as well (a dropped Wi-Fi association), without changing
+the draws of the others.
 """
 
 import dataclasses
@@ -23,11 +25,19 @@ class LinkConfig(Validated):
     jitter: float = spec('extra uniform random delay, up to [s]', 0.0, lo=0.0, hi=10.0)
     loss: float = spec('probability that a message is lost', 0.0, lo=0.0, hi=1.0, hi_open=True)
     seed: int = spec('seed of the loss and jitter draws', 0, kind=int, lo=0, hi=2 ** 31 - 1)
+    outage: tuple = spec('stamps [start, end) whose messages are all lost [s]; end <= start: '
+                         'none', (0.0, 0.0), length=2, lo=0.0, hi=1e6)
 
     @property
     def impaired(self):
         """Whether the link changes anything."""
-        return self.delay > 0 or self.jitter > 0 or self.loss > 0
+        return self.delay > 0 or self.jitter > 0 or self.loss > 0 or self.outage_window is not None
+
+    @property
+    def outage_window(self):
+        """``(start, end)`` of the outage, None without one."""
+        start, end = self.outage
+        return (start, end) if end > start else None
 
 
 class Link:
@@ -44,7 +54,8 @@ class Link:
         rng = np.random.default_rng([cfg.seed, self.sent])
         self.sent += 1
         lost, extra = rng.random(), rng.random()
-        if lost < cfg.loss:
+        outage = cfg.outage_window
+        if lost < cfg.loss or (outage is not None and outage[0] <= stamp < outage[1]):
             self.lost += 1
             return None
         return stamp + cfg.delay + cfg.jitter * extra

@@ -33,8 +33,9 @@ CONTROLLERS = ('lmpc-triggered', 'lmpc', 'mpc')
 STORED = 'stored'
 FALLBACK = 'fallback'
 OVERRUN = 'overrun'
+STALE = 'stale'
 # Every reason an outer step can give, in the order of their numeric codes (status topics).
-REASONS = (STORED, START, PERIODIC, 'exhausted', 'deviation', FALLBACK, OVERRUN)
+REASONS = (STORED, START, PERIODIC, 'exhausted', 'deviation', FALLBACK, OVERRUN, STALE)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -104,13 +105,18 @@ class MotionController:
         self._configure(config)
 
     def reset(self, previous_command=(0.0, 0.0)):
-        """Forget the stored plan; ``previous_command`` is eta_c(k-1) (the robot at rest)."""
-        self.plan = None
-        self.steps_since_solve = 0
-        self.previous_command = np.array(previous_command, dtype=float)
+        """:meth:`restart` and zero the counts of solves, failures and overruns."""
+        self.restart(previous_command)
         self.solves = 0
         self.failures = 0
         self.overruns = 0
+
+    def restart(self, previous_command):
+        """Forget the stored plan; ``previous_command`` is eta_c(k-1) (the robot at rest:
+        zero; after a gap in the odometry: the measured velocity)."""
+        self.plan = None
+        self.steps_since_solve = 0
+        self.previous_command = np.array(previous_command, dtype=float)
 
     def _reference_window(self, t):
         """``[x, y, theta, v, omega]`` (5, N_p + 2) of the reference at ``t + h (-1 .. N_p)``.
@@ -185,3 +191,20 @@ class MotionController:
         if late is not None:
             self.plan, self.steps_since_solve = late, 0
         return output
+
+    def stop(self, t):
+        """The :class:`MotionOutput` of a step at ``t`` without a usable pose (``stale``):
+        the previous command brought toward rest by at most the increment bounds, no error
+        (nan), the stored plan dropped."""
+        start = time.perf_counter()
+        lmpc = self.config.lmpc
+        previous = self.previous_command
+        command = np.sign(previous) * np.maximum(np.abs(previous) - lmpc.increment_bounds, 0.0)
+        command = np.clip(command, -lmpc.velocity_bounds, lmpc.velocity_bounds)
+        self.previous_command = command
+        self.plan, self.steps_since_solve = None, 0
+        ref = self.trajectory.sample(t)
+        nan = float('nan')
+        return MotionOutput(command, np.full(3, nan),
+                            np.array([ref.x, ref.y, ref.theta, ref.v, ref.omega], dtype=float),
+                            False, STALE, 0, nan, nan, time.perf_counter() - start, None)

@@ -40,13 +40,16 @@ from ..core.motion_controller import REASONS
 
 LMPC_STATUS_FIELDS = ('stamp', 'solved', 'reason_code', 'steps_since_solve', 'deviation',
                       'threshold', 'step_time', 'solve_time', 'solves', 'failures', 'e_x',
-                      'e_y', 'e_theta', 'v_c', 'omega_c', 'overruns')
+                      'e_y', 'e_theta', 'v_c', 'omega_c', 'overruns', 'odometry_age')
 """Fields of ``lmpc_status`` (``layout.dim[0].label`` joins them with ','); times in s,
-``solve_time`` nan when the step did not solve, ``reason_code`` indexes :data:`REASON_CODES`."""
+``solve_time`` nan when the step did not solve, ``reason_code`` indexes :data:`REASON_CODES`,
+``odometry_age`` wall seconds since the odometry the step used arrived (nan in lockstep).
+A ``stale`` row (no odometry for ``odometry_timeout``) is stamped with the node's clock and
+has nan errors."""
 
 REASON_CODES = {name: code for code, name in enumerate(REASONS)}
 """``reason`` of a motion step -> its code in ``lmpc_status`` (0 stored, 1 start, 2 periodic,
-3 exhausted, 4 deviation, 5 fallback, 6 overrun)."""
+3 exhausted, 4 deviation, 5 fallback, 6 overrun, 7 stale)."""
 
 PLANT_STATUS_FIELDS = ('stamp', 'latency', 'arrival_interval', 'publish_interval', 'applied',
                        'pulse_start', 'pulse_end')

@@ -67,7 +67,7 @@ class ForceControllerNode(Node):
         self._disturbance = AccelStamped()
         for msg in (self._velocity, self._command, self._disturbance):
             msg.header.frame_id = 'base_link'
-        self._newest = {'plan': -math.inf, 'velocity': -math.inf}
+        self._newest = {'plan': -math.inf, 'velocity': -math.inf, 'alone': -math.inf}
         self._waiting = None         # lockstep: the odometry waiting for its plan
         self._answered_ns = None     # stamp of the last odometry answered
         self.filter = MessageFilter(self)
@@ -110,12 +110,16 @@ class ForceControllerNode(Node):
             return
         self.inbox.receive(stamp, [(msg.twist.linear.x, msg.twist.angular.z)])
         self._newest['velocity'] = max(self._newest['velocity'], stamp)
+        if self._plan_sub.get_publisher_count() == 0:
+            # No plan of this stamp can come (a restarted LMPC whose plan publisher is not
+            # matched yet, or an outer loop without plans): the velocity is that step.
+            self._newest['alone'] = max(self._newest['alone'], stamp)
         self._retry()
 
     def _ready(self, t):
         """Lockstep: whether the outer step due by ``t`` has been received."""
         needed = math.floor(t / self.outer_period + 1e-9) * self.outer_period - 1e-6
-        if self._newest['plan'] >= needed:
+        if self._newest['plan'] >= needed or self._newest['alone'] >= needed:
             return True
         return self._newest['velocity'] >= needed and self._plan_sub.get_publisher_count() == 0
 

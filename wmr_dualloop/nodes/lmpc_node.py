@@ -16,14 +16,24 @@ odometry) it calls :meth:`MotionController.step` and publishes, stamped with tha
 For every odometry it publishes ``reference`` (Odometry, frame odom, child ``reference``):
 the reference pose and ``[v_r, omega_r]`` at that stamp; once at start ``reference_path``
 (Path, transient local) over ``duration`` (60 s when 0) at 0.1 s spacing.
+
+Stale odometry (realtime): once the newest odometry arrived more than ``odometry_timeout``
+wall seconds ago (wall time, because with ``use_sim_time`` the clock stops with the plant), a
+steady timer every h stops commanding motion with :meth:`MotionController.stop` (the command
+goes to rest within the increment bounds; stamped with the node's clock, kept newer than the
+last command), publishes a ``stale`` status row each time and warns (throttled). The next
+odometry restarts the outer loop as at start: previous command from the measured velocity,
+a fresh solve. Lockstep has no such timer: there the plant waits for the graph.
 """
 
 import math
 import sys
+import time
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry, Path
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
@@ -52,9 +62,6 @@ def _status_message(fields):
     return msg
 
 
-STALE_ODOMETRY = 0.5    # s without odometry after which the realtime outer loop says so
-
-
 class LmpcNode(Node):
     """The motion controller (LMPC, triggered LMPC or MPC baseline) as a ROS node."""
 
@@ -67,6 +74,7 @@ class LmpcNode(Node):
         motion, timing = configs['motion'], configs['timing']
         self.period = motion.lmpc.period
         self.lockstep = configs['node'].mode == 'lockstep'
+        self.odometry_timeout = configs['node'].odometry_timeout
         self.trajectory = make_trajectory(configs['trajectory'])
         self.motion = MotionController(motion, self.trajectory, configs['model'].half_track,
                                        timing.command_ramp)
@@ -85,13 +93,17 @@ class LmpcNode(Node):
         self._reference_msg.header.frame_id = 'odom'
         self._reference_msg.child_frame_id = 'reference'
         self._latest = None          # (stamp ns, t, pose) of the newest odometry
+        self._arrival = None         # wall time [s] it arrived
         self._decided_ns = None      # stamp of the last outer step
         self._decided = ()           # its messages, sent again when its odometry repeats
-        self._started = False
+        self._started = False        # False before the first odometry and while it is stale
+        self.stale = False
         self.filter = MessageFilter(self)
         self.create_subscription(Odometry, 'odom', self._on_odom, qos('state'), raw=True)
         if not self.lockstep:
             self._timer = self.create_timer(self.period, self._on_timer)
+            self._watchdog = self.create_timer(
+                self.period, self._check_odometry, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._publish_path(configs['node'].duration or PATH_DEFAULT)
         self.get_logger().info(
             f'{motion.controller}, h = {self.period:g} s, N_p = {motion.lmpc.prediction_horizon}'
@@ -124,36 +136,66 @@ class LmpcNode(Node):
                                       'stamp went backwards'):
             return
         t = ns / 1e9
-        if not self._started:
-            self.motion.reset(previous_command=velocity)
+        self._arrival = time.monotonic()
+        restart = not self._started
+        if restart:
+            if self.stale:
+                self.get_logger().info(f'odometry is back at t = {t:.3f} s: commanding again')
+                self.stale = False
+            self.motion.restart(previous_command=velocity)
             self._started = True
+        repeated = self._latest is not None and ns == self._latest[0]
         self._latest = (ns, t, position)
         reference = None
-        if ns == self._decided_ns:
+        if repeated or ns == self._decided_ns:
+            # The plant sends an odometry again when its torques do not come: whatever the
+            # inner loop waits for may be this node's last decision, lost (e.g. published by
+            # a restarted node before its subscribers had matched), so send it again.
             for publisher, message in self._decided:
                 publisher.publish(message)
+        elif restart:
+            # The first odometry of this process (or the first after a gap) is decided on at
+            # once, on the grid or not: a restarted node may find the plant waiting for an
+            # outer step its predecessor did not finish.
+            reference = self._decide(ns, t, position)
         elif self.lockstep:
             on_grid = abs(t - round(t / self.period) * self.period) < 1e-6
-            if on_grid and (self._decided_ns is None or ns > self._decided_ns):
+            if on_grid and ns > self._decided_ns:
                 reference = self._decide(ns, t, position)
-        elif self._decided_ns is None:
-            reference = self._decide(ns, t, position)
         self._publish_reference(ns, t, reference)
 
     def _on_timer(self):
-        if self._latest is not None and self._latest[0] != self._decided_ns:
+        if self._started and self._latest[0] != self._decided_ns:
             self._decide(*self._latest)
-        elif self._latest is not None:
-            # No new odometry: nothing is commanded, so the inner loop's schedule brings the
-            # robot to rest once the last plan runs out; say so.
-            age = self.get_clock().now().nanoseconds / 1e9 - self._latest[1]
-            if age > STALE_ODOMETRY:
-                self.get_logger().warning(f'no odometry for {age:.2f} s: not commanding motion',
-                                          throttle_duration_sec=2.0)
+
+    def _check_odometry(self):
+        """Realtime watchdog: stop commanding motion while the odometry is stale."""
+        if self._arrival is None:
+            return      # nothing commanded yet
+        age = time.monotonic() - self._arrival
+        if age <= self.odometry_timeout:
+            return
+        self._started = False
+        if not self.stale:
+            self.stale = True
+            self.get_logger().warning(f'no odometry for {age:.2f} s (odometry_timeout '
+                                      f'{self.odometry_timeout:g} s): stopping')
+        else:
+            self.get_logger().warning(f'still no odometry ({age:.1f} s): holding at rest',
+                                      throttle_duration_sec=5.0)
+        ns = max(self.get_clock().now().nanoseconds, self._decided_ns + 1)
+        t = ns / 1e9
+        self._publish_step(ns, t, self.motion.stop(t), age)
 
     def _decide(self, ns, t, position):
         """One outer step on the odometry stamped ``ns``; returns the reference at t."""
         out = self.motion.step(t, position)
+        age = math.nan if self.lockstep else time.monotonic() - self._arrival
+        self._publish_step(ns, t, out, age)
+        return out.reference
+
+    def _publish_step(self, ns, t, out, odometry_age):
+        """Publish the command, plan and status of an outer step stamped ``ns``."""
         velocity = self._velocity_msg
         set_stamp(velocity.header.stamp, ns)
         velocity.twist.linear.x, velocity.twist.angular.z = (float(v) for v in out.command)
@@ -166,12 +208,12 @@ class LmpcNode(Node):
                        float(out.steps_since_solve), out.deviation, out.threshold,
                        out.step_time, solve_time, float(self.motion.solves),
                        float(self.motion.failures), *(float(e) for e in out.error),
-                       *(float(c) for c in out.command), float(self.motion.overruns)]
+                       *(float(c) for c in out.command), float(self.motion.overruns),
+                       odometry_age]
         self._status_pub.publish(status)
         self._decided_ns = ns
         self._decided = ((self._velocity_pub, velocity), (self._plan_pub, plan),
                          (self._status_pub, status))
-        return out.reference
 
     def _plan_message(self, ns, out):
         commands, offsets = planned_sequence(out, self.period)

@@ -41,6 +41,9 @@ class LmpcNodeConfig(Validated):
                      choices=MODES)
     duration: float = spec('length of the published reference_path [s]; 0 means 60 s', 0.0,
                            lo=0.0, hi=1e6)
+    odometry_timeout: float = spec('realtime: wall seconds since the newest odometry arrived '
+                                   'after which the outer loop stops commanding motion', 0.5,
+                                   lo=0.0, lo_open=True, hi=60.0)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -72,6 +75,10 @@ class PlantNodeConfig(Validated):
                                 'warning and publishing the odometry again', 1.0, lo=0.01,
                                 hi=3600.0)
     publish_clock: bool = spec('publish simulated time on /clock', True, kind=bool)
+    torque_timeout: float = spec('realtime: simulated seconds after the stamp of the newest '
+                                 'torques at which the drive stops applying them (zero '
+                                 'torque, the wheels coast)', 0.1, lo=0.0, lo_open=True,
+                                 hi=60.0)
 
 
 def _shared(*names):

@@ -22,9 +22,11 @@ publishing that odometry to receiving its torques, measured here, and the interv
 the torque callback integrates and publishes the next odometry), so a run is the same on any
 machine and as fast as the graph answers; after ``stall_timeout`` wall seconds without them
 it warns and publishes the odometry again. ``realtime``: a wall-clock timer every
-``T / realtime_factor`` integrates T with the newest torques (zero before the first). Either
-mode starts once ``wait_for_subscribers`` subscriptions on ``odom`` exist and stops at
-``duration`` (0: never).
+``T / realtime_factor`` integrates T with the newest torques (zero before the first, and,
+like a motor drive's watchdog, zero once they are ``torque_timeout`` older than the
+simulated time: a dead force controller must not leave its last torques applied; warned once
+per episode). Either mode starts once ``wait_for_subscribers`` subscriptions on ``odom``
+exist and stops at ``duration`` (0: never).
 """
 
 import math
@@ -93,6 +95,7 @@ class PlantSimNode(Node):
         self._applied = np.zeros(2)  # torques held over the last period
         self._newest = np.zeros(2)   # realtime: the newest torques received
         self._newest_ns = -1
+        self.torques_expired = False
         self._sent = {}              # odometry stamp ns -> (wall time, publish interval)
         self._last_publish = math.nan
         self._last_arrival = math.nan
@@ -237,13 +240,26 @@ class PlantSimNode(Node):
                 if not self.done:
                     self._finish()
                 return
-            self._applied = self._newest.copy()
+            self._applied = self._drive_torques()
             self.plant.step(self._applied, self.period)
             self.step_index += 1
             self._publish_state()
         oldest = seconds_to_ns((self.step_index - 100) * self.period)
         for ns in [ns for ns in self._sent if ns < oldest]:
             del self._sent[ns]   # torques that never came
+
+    def _drive_torques(self):
+        """The newest torques, or zero when they are older than ``torque_timeout``."""
+        age = self.step_index * self.period - self._newest_ns / 1e9
+        expired = self._newest_ns >= 0 and age > self.settings.torque_timeout + 1e-9
+        if expired != self.torques_expired:
+            self.torques_expired = expired
+            if expired:
+                self.get_logger().warning(f'no wheel_torques for {age:.2f} s: applying zero '
+                                          'torque until they return')
+            else:
+                self.get_logger().info('wheel_torques are back')
+        return np.zeros(2) if expired else self._newest.copy()
 
 
 def main(args=None):

@@ -11,7 +11,9 @@ MCAP recording later; messages are read by attribute only, so decoded recordings
 ``velocity_estimate``     ``v^``, ``omega^`` (twist linear.x, angular.z)
 ``disturbance_estimate``  ``d^_v``, ``d^_omega`` (accel linear.x, angular.z)
 ``disturbance``           true lumped disturbance ``[d_v, d_omega]``
-``lmpc_status``           outer rows (fields named by ``layout.dim[0].label``)
+``lmpc_status``           outer rows (fields named by ``layout.dim[0].label``); ``stale``
+                          rows (no odometry) are not outer steps: counted in
+                          :attr:`TraceBuilder.stale_steps`
 ``plant_status``          the pulse window (unless given) and the plant's timing figures
 ========================  =================================================================
 
@@ -28,7 +30,8 @@ import numpy as np
 
 from ..core.errors import WmrError
 from ..core.metrics import Trace
-from . import PLANT_STATUS_FIELDS, quaternion_to_yaw, stamp_ns
+from ..core.motion_controller import STALE
+from . import PLANT_STATUS_FIELDS, REASON_CODES, quaternion_to_yaw, stamp_ns
 
 INNER_TOPICS = ('odom', 'reference', 'wheel_torques', 'smoothed_command', 'velocity_estimate',
                 'disturbance_estimate', 'disturbance')
@@ -36,7 +39,8 @@ OUTER_TOPICS = ('lmpc_status',)
 REQUIRED_TOPICS = INNER_TOPICS + OUTER_TOPICS
 TOPICS = REQUIRED_TOPICS + ('plant_status',)
 _OUTER_FIELDS = ('stamp', 'solved', 'step_time', 'solve_time', 'e_x', 'e_y', 'e_theta', 'v_c',
-                 'omega_c')
+                 'omega_c', 'reason_code')
+_STALE_CODE = REASON_CODES[STALE]
 
 
 class TraceError(WmrError, ValueError):
@@ -74,6 +78,7 @@ class TraceBuilder:
         self._pulse_given = pulse_window is not None
         self._rows = {name: {} for name in INNER_TOPICS}
         self._outer = {}
+        self._stale = set()
         self._plant = {}
         self._index = {}
         self.counts = dict.fromkeys(TOPICS, 0)
@@ -86,7 +91,11 @@ class TraceBuilder:
             self._rows[topic][stamp_ns(msg.header.stamp)] = self._values(topic, msg)
         elif topic == 'lmpc_status':
             row = [msg.data[i] for i in _columns(msg, _OUTER_FIELDS, self._index)]
-            self._outer[int(round(row[0] * 1e9))] = row
+            key = int(round(row[0] * 1e9))
+            if row[-1] == _STALE_CODE:
+                self._stale.add(key)
+            else:
+                self._outer[key] = row
         elif topic == 'plant_status':
             row = [msg.data[i] for i in _columns(msg, PLANT_STATUS_FIELDS, self._index)]
             self._plant[int(round(row[0] * 1e9))] = row
@@ -106,6 +115,11 @@ class TraceBuilder:
         if topic in ('smoothed_command', 'velocity_estimate'):
             return (msg.twist.linear.x, msg.twist.angular.z)
         return (msg.accel.linear.x, msg.accel.angular.z)
+
+    @property
+    def stale_steps(self):
+        """Number of ``stale`` status rows (the outer loop without odometry)."""
+        return len(self._stale)
 
     def missing_topics(self):
         """The required topics that received no message."""

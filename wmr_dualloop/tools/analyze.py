@@ -10,7 +10,8 @@ The metrics (same keys as ``wmr-experiment``) and figures (Figs. 5-16 and 18) co
 recorded topics; Fig. 17 and the constraint lines need the run's configuration, which the
 recorder stores when given one (``config`` parameter, ``wmr-launch --record``); ``--config``
 supplies or overrides it. Exit code 2 and one line on stderr for a file that is not MCAP, is
-unfinished, or lacks a topic.
+unfinished, or lacks a topic. Odometry stamps that some topic does not answer in the middle of
+a run (a node that was down and restarted) are left out with a note on stderr.
 """
 
 import argparse
@@ -24,7 +25,7 @@ from ..core.config import load_experiment_config
 from ..core.errors import WmrError
 from ..core.metrics import compute_metrics
 from ..core.simulation import make_plant
-from ..nodes.trace_builder import REQUIRED_TOPICS, TOPICS, TraceBuilder
+from ..nodes.trace_builder import REQUIRED_TOPICS, TOPICS, TraceBuilder, TraceError
 from ..recording.reader import RecordingReadError, iter_messages, open_recording
 from .experiment import format_metrics, write_json
 
@@ -93,7 +94,14 @@ def analyse(path, label=None, namespace=None, config_path=None):
     system_clock = recording.metadata.get('clock', 'system') == 'system'
     if system_clock and first is not None and last is not None:
         builder.wall_time = (last - first) * 1e-9
-    trace = builder.trace()
+    try:
+        trace = builder.trace()
+    except TraceError as exc:
+        # A node was down for a while (a crash, a restart): its rows are missing from the
+        # run itself, not from the file. Analyse the odometry stamps that have every topic.
+        trace = builder.trace(complete=False)
+        sys.stderr.write(f'{PROG}: {path}: {builder.dropped} odometry stamps without every '
+                         f'topic left out ({exc})\n')
     metrics = compute_metrics(trace)
     wall = builder.wall_time
     metrics['realtime_factor'] = float(trace.time[-1] / wall) if wall > 0 else float('nan')

@@ -2,6 +2,11 @@
 
     wmr-experiment --config config/paper.yaml [--controller lmpc-triggered|lmpc|mpc]
                    [--duration 60] [--out DIR] [--json FILE]
+                   [--link-delay S] [--link-jitter S] [--link-loss P] [--link-seed N]
+                   [--link-outage START END]
+
+The ``--link-*`` options impair the link into the inner loop as the force controller node's
+``link.*`` parameters do (:mod:`.link_options`).
 """
 
 import argparse
@@ -19,6 +24,7 @@ from ..core.lmpc import ReferenceWindow
 from ..core.metrics import compute_metrics
 from ..core.motion_controller import CONTROLLERS
 from ..core.simulation import ClosedLoop, initial_state
+from .link_options import add_link_arguments, link_overrides
 
 _UNITS = (('_ms', 'ms'), ('_s', 's'), ('_m', 'm'), ('_rad', 'rad'), ('_nm', 'N m'))
 
@@ -108,9 +114,11 @@ def main(argv=None):
     parser.add_argument('--duration', type=float, default=60.0, help='simulated seconds')
     parser.add_argument('--out', help='directory for the PNG figures')
     parser.add_argument('--json', help='write the metrics to this JSON file')
+    add_link_arguments(parser)
     args = parser.parse_args(argv)
     try:
-        config = with_controller(load_experiment_config(args.config), args.controller)
+        config = with_controller(load_experiment_config(args.config, link_overrides(args)),
+                                 args.controller)
         if not args.duration > 0:
             raise WmrError(f'--duration={args.duration}: must be positive')
         trace = run_with_progress(config, args.duration, config.motion.controller)

@@ -1,8 +1,11 @@
 """``wmr-launch``: the three nodes as three processes, observed, with the metrics of the run.
 
     wmr-launch --config config/paper.yaml [--mode lockstep|realtime] [--duration 60]
-               [--controller lmpc-triggered|lmpc|mpc] [--json FILE] [--exit-on-death]
+               [--controller lmpc-triggered|lmpc|mpc] [--json FILE] [--record FILE.mcap]
+               [--exit-on-death] [--restart [--restart-delay 0.5] [--max-restarts 3]]
                [--namespace NS] [--realtime-factor X] [--plan-wait SECONDS]
+               [--link-delay S] [--link-jitter S] [--link-loss P] [--link-seed N]
+               [--link-outage START END]
 
 Starts ``lmpc_node`` and ``force_controller_node``, then (once the observer sees them)
 ``plant_sim_node``, each as ``python -m wmr_dualloop.nodes.<node> --ros-args --params-file
@@ -18,11 +21,26 @@ published -> its wheel_torques received, at the plant) and ``odom_jitter_ms`` (t
 own publishing period) are added, each with p50, p99 and max, from ``plant_status``.
 
 The run ends when the plant has simulated ``--duration`` seconds and the observer has every
-answer, on Ctrl-C/SIGTERM, or (lockstep) when the graph stops making progress. Stopping sends
-SIGINT to each child's process group, then SIGTERM, then SIGKILL after grace periods. A node
-that dies makes the exit status 1 at the end while the others keep running, as ROS 2 launch
-does; ``--exit-on-death`` stops everything at once. The children and this process get
-``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` unless it is set.
+answer, on Ctrl-C/SIGTERM, or when the graph stops making progress (lockstep: 30 s; either
+mode once a node has died: 3 s). Stopping sends SIGINT to each child's process group, then
+SIGTERM, then SIGKILL after grace periods. A node that dies makes the exit status 1 at the end
+while the others keep running, as ROS 2 launch does; ``--exit-on-death`` stops everything at
+once.
+
+``--restart`` (ROS 2 launch's ``respawn``) starts a dead ``lmpc`` or ``force_controller`` again
+with the same command line, ``--restart-delay`` wall seconds after its death, up to
+``--max-restarts`` times per node; a death beyond that counts as above. ``plant_sim`` is never
+restarted: it is the simulated world and owns time, and a new one would start the run over.
+A death followed by a restart does not make the exit status 1; the metrics get ``restarts``
+(restarts per node). The graph carries on after an LMPC restart by itself: in realtime the
+inner loop follows the last plan, then brings the robot to rest until the new LMPC, which
+starts from the measured velocity, plans again; in lockstep the plant publishes its odometry
+again after its ``stall_timeout``, which the new LMPC answers.
+
+``--link-*`` set the force controller's ``link.*`` parameters (the simulated impairment of the
+link into the inner loop; the YAML's values otherwise), in the launcher's configuration and the
+recording's ``config_overrides`` too, so an analysis rebuilds the configuration that ran. The
+children and this process get ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` unless it is set.
 """
 
 import argparse
@@ -44,13 +62,15 @@ from ..core.config import load_experiment_config
 from ..core.errors import WmrError
 from ..core.metrics import compute_metrics
 from ..core.motion_controller import CONTROLLERS
+from .link_options import add_link_arguments, link_overrides
 
 NODES = (('lmpc', 'lmpc_node'), ('force_controller', 'force_controller_node'),
          ('plant_sim', 'plant_sim_node'))
 STOP_GRACE = (5.0, 3.0)     # s after SIGINT, then after SIGTERM, before the next signal
 START_TIMEOUT = 60.0        # s for the nodes to appear in the graph
 STALL_TIMEOUT = 30.0        # s without progress after which a lockstep run is abandoned
-STALL_AFTER_DEATH = 3.0     # the same once a node has died
+STALL_AFTER_DEATH = 3.0     # the same (in either mode) once a node has died for good
+RESTARTABLE = ('lmpc', 'force_controller')
 OBSERVER_PERIOD = 0.02     # s between the observer's looks at its subscriptions
 SETTLE = 0.3               # s between the end of a run and stopping the nodes
 FINAL_WAIT = 5.0            # s for the last answers once the plant has finished
@@ -161,7 +181,7 @@ class Child:
     """One node process in its own process group, its output prefixed with its name."""
 
     def __init__(self, name, command, env):
-        self.name = name
+        self.name, self.command, self.env = name, command, env
         self.process = subprocess.Popen(command, stdin=subprocess.DEVNULL,
                                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                         env=env, process_group=0)
@@ -198,6 +218,14 @@ class Child:
         self._reader.join(timeout=2.0)
 
 
+def config_overrides(args):
+    """The ``overrides`` of :func:`load_experiment_config` that the launcher's options make."""
+    overrides = link_overrides(args)
+    if args.controller:
+        overrides['lmpc'] = {'controller': args.controller}
+    return overrides
+
+
 def node_overrides(args):
     """The launcher's parameters for each node, as a parameter file's sections.
 
@@ -205,12 +233,14 @@ def node_overrides(args):
     lands in ``/**``) lose against the same name in a node's own ``/**/lmpc`` section of the
     first file, so ``-p controller:=mpc`` would be silently ignored.
     """
+    link = link_overrides(args).get('force_controller', {})
     return {
         '/**/lmpc': {'ros__parameters': {
             'mode': args.mode, 'use_sim_time': True, 'duration': float(args.duration),
             **({'controller': args.controller} if args.controller else {})}},
         '/**/force_controller': {'ros__parameters': {
-            'mode': args.mode, 'use_sim_time': True, 'plan_wait': float(args.plan_wait)}},
+            'mode': args.mode, 'use_sim_time': True, 'plan_wait': float(args.plan_wait),
+            **link}},
         '/**/plant_sim': {'ros__parameters': {
             'mode': args.mode, 'duration': float(args.duration), 'wait_for_subscribers': 3,
             'realtime_factor': float(args.realtime_factor)}},
@@ -278,13 +308,22 @@ def parse_args(argv):
     parser.add_argument('--record', metavar='FILE.mcap',
                         help='record every graph topic to this MCAP file')
     parser.add_argument('--exit-on-death', action='store_true',
-                        help='stop every node as soon as one dies')
+                        help='stop every node as soon as one dies (and is not restarted)')
+    parser.add_argument('--restart', action='store_true',
+                        help='start lmpc or force_controller again when it dies; never '
+                             'plant_sim, which is the simulated world and owns time')
+    parser.add_argument('--restart-delay', type=float, default=0.5, metavar='SECONDS',
+                        help='--restart: wall seconds between a death and the restart')
+    parser.add_argument('--max-restarts', type=int, default=3, metavar='N',
+                        help='--restart: restarts per node; a death beyond them counts as '
+                             'without --restart')
     parser.add_argument('--namespace', default='', help='namespace of the whole graph')
     parser.add_argument('--realtime-factor', type=float, default=1.0,
                         help='realtime mode: simulated seconds per wall second')
     parser.add_argument('--plan-wait', type=float, default=0.0, metavar='SECONDS',
                         help='realtime mode: the force controller holds its answer at an '
                              'outer instant up to this long for that instant\'s plan')
+    add_link_arguments(parser)
     args = parser.parse_args(argv)
     if args.duration <= 0:
         parser.error('--duration must be positive')
@@ -292,6 +331,10 @@ def parse_args(argv):
         parser.error('--realtime-factor must be positive')
     if not 0.0 <= args.plan_wait <= 1.0:
         parser.error('--plan-wait must be in [0, 1] s')
+    if args.restart_delay < 0:
+        parser.error('--restart-delay must not be negative')
+    if args.max_restarts < 0:
+        parser.error('--max-restarts must not be negative')
     if args.namespace:
         args.namespace = '/' + args.namespace.strip('/')
     return args
@@ -303,11 +346,14 @@ class Launch:
     def __init__(self, args):
         self.args = args
         self.config_path = os.path.abspath(args.config)
-        overrides = {'lmpc': {'controller': args.controller}} if args.controller else None
-        self.config = load_experiment_config(self.config_path, overrides)
+        self.overrides = config_overrides(args)
+        self.config = load_experiment_config(self.config_path, self.overrides)
         self.period = self.config.timing.inner_period
-        self.children = []
-        self.deaths = []
+        self.children = []          # the current process of each node
+        self.replaced = []          # dead processes whose node was restarted
+        self.deaths = []            # (name, exit status) of the deaths not restarted
+        self.pending = {}           # name -> wall time of its restart
+        self.restarts = {}          # name -> restarts so far
         self.interrupted = False
         self.metrics = None
 
@@ -330,9 +376,7 @@ class Launch:
         context = Context()
         rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
         # What the analysis of the recording needs to rebuild this run's configuration.
-        overrides = {'lmpc': {'controller': self.args.controller}} if self.args.controller \
-            else {}
-        metadata = {'mode': self.args.mode, 'config_overrides': json.dumps(overrides)}
+        metadata = {'mode': self.args.mode, 'config_overrides': json.dumps(self.overrides)}
         observer = make_observer(context, self.args.namespace or None, self.args.record,
                                  self.config_path, metadata)
         executor = make_executor(context)
@@ -359,11 +403,12 @@ class Launch:
         try:
             status = self._run(observer, env)
         finally:
-            stop_children(self.children)
+            stop_children(self.children + self.replaced)
             directory.cleanup()
             for child in self.children:
                 code = child.process.returncode
-                if child.name not in dict(self.deaths) and code != 0:
+                if child.name not in dict(self.deaths) and child.name not in self.pending \
+                        and code != 0:
                     _log(f'{child.name} exited with status {code} when stopped')
             rclpy.shutdown(context=context)
             thread.join(timeout=5.0)
@@ -388,13 +433,42 @@ class Launch:
         return child
 
     def _check_deaths(self):
+        """Note new deaths, restart the nodes whose restart is due; whether a death counts."""
         for child in self.children:
             code = child.poll()
-            if code is not None and not child.stopping and child.name not in dict(self.deaths):
-                self.deaths.append((child.name, code))
-                _log(f'{child.name} died (exit status {code})'
-                     + ('' if self.args.exit_on_death else '; the others keep running'))
+            if code is None or child.stopping or child.name in dict(self.deaths) \
+                    or child.name in self.pending:
+                continue
+            done = self.restarts.get(child.name, 0)
+            if self.args.restart and child.name in RESTARTABLE \
+                    and done < self.args.max_restarts:
+                self.pending[child.name] = time.monotonic() + self.args.restart_delay
+                _log(f'{child.name} died (exit status {code}); restart {done + 1} of '
+                     f'{self.args.max_restarts} in {self.args.restart_delay:g} s')
+                continue
+            self.deaths.append((child.name, code))
+            if not self.args.restart:
+                why = ''
+            elif child.name in RESTARTABLE:
+                why = f'; not restarted: --max-restarts {self.args.max_restarts} reached'
+            else:
+                why = '; not restarted: the plant is the simulated world and owns time'
+            _log(f'{child.name} died (exit status {code}){why}'
+                 + ('' if self.args.exit_on_death else '; the others keep running'))
+        now = time.monotonic()
+        for name, due in list(self.pending.items()):
+            if now >= due:
+                del self.pending[name]
+                self._restart(name)
         return bool(self.deaths)
+
+    def _restart(self, name):
+        index, old = next((i, c) for i, c in enumerate(self.children) if c.name == name)
+        child = Child(name, old.command, old.env)
+        self.children[index] = child
+        self.replaced.append(old)
+        self.restarts[name] = self.restarts.get(name, 0) + 1
+        _log(f'restarted {name} (pid {child.pid}, restart {self.restarts[name]})')
 
     def _wait(self, condition, timeout):
         deadline = time.monotonic() + timeout
@@ -446,19 +520,27 @@ class Launch:
             if deadline is not None and now > deadline:
                 _log('realtime run did not finish in time')
                 return 1
-            if args.mode == 'lockstep':
+            # A realtime plant advances on its own unless it is dead or waits for a dead
+            # node; a pending or recent restart keeps the normal limit, which covers the
+            # restart delay, the start of the node and the plant's stall_timeout.
+            if finished_at is None and (args.mode == 'lockstep' or self.deaths):
                 limit = STALL_AFTER_DEATH if self.deaths else STALL_TIMEOUT
                 if now - progress_at > limit:
                     _log(f'no progress for {limit:g} s'
                          + (f' (t = {progress:g} s)' if progress is not None else ''))
                     return 1
+        for child in self.children:
+            if child.name in self.pending:
+                self.deaths.append((child.name, child.poll()))
+                _log(f'{child.name} not restarted: the run ended first')
         return 1 if self.deaths else 0
 
     def _report(self, observer):
         from .experiment import format_metrics, write_json
         builder = observer.builder()
         try:
-            trace = builder.trace(complete=self.args.mode == 'lockstep')
+            # A node's messages between its death and its restart are lost for good.
+            trace = builder.trace(complete=self.args.mode == 'lockstep' and not self.restarts)
         except WmrError as exc:
             _log(f'no metrics: {exc}')
             return 1
@@ -470,6 +552,8 @@ class Launch:
         if self.args.mode == 'realtime':
             metrics.update(timing_figures(builder.plant_status(),
                                           self.period / self.args.realtime_factor))
+        if self.args.restart:
+            metrics['restarts'] = dict(self.restarts)
         self.metrics = metrics
         sys.stdout.write(format_metrics(metrics) + '\n')
         for key in ('jitter_ms', 'latency_ms', 'odom_jitter_ms'):
@@ -477,6 +561,9 @@ class Launch:
                 figures = metrics[key]
                 sys.stdout.write(f'{key:<40}' + '  '.join(
                     f'{k} {v:.3f}' for k, v in figures.items()) + '\n')
+        if 'restarts' in metrics:
+            sys.stdout.write(f'{"restarts":<40}' + ('  '.join(
+                f'{k} {v}' for k, v in metrics['restarts'].items()) or 'none') + '\n')
         sys.stdout.flush()
         if self.args.json:
             write_json(self.args.json, metrics)
