@@ -48,12 +48,12 @@ def test_a_run_that_never_recovers_says_so():
     assert math.isnan(measure(run, config, 30.0, (12.0, 20.0))['recovery_s'])
 
 
-def test_rows_of_a_killed_node_are_unpublished_and_any_other_gap_is_lost():
+def test_rows_of_a_killed_node_while_it_is_out_are_apart_and_any_other_gap_is_lost():
     config, run = series(holes={'reference': (12.0, 13.5), 'wheel_torques': (5.0, 5.02)})
     down = down_window(run, 'lmpc')
     assert down[0] == 'lmpc' and down[1] == pytest.approx(12.0) and down[2] == pytest.approx(13.6)
     figures = measure(run, config, 30.0, down[1:], down)
-    assert figures['unpublished_rows'] == 149
+    assert figures['gap_rows'] == 149
     assert figures['missing'] == {'wheel_torques': 1}
     short = measure(run, config, 31.0, None)        # the run was meant to be longer
     assert short['missing']['odom'] == 100

@@ -18,10 +18,24 @@ from wmr_dualloop.core.metrics import compute_metrics
 from wmr_dualloop.core.simulation import run_experiment
 from wmr_dualloop.recording.reader import open_recording
 from wmr_dualloop.tools.analyze import recorded_config
+from wmr_dualloop.tools.faults import read_run
 from wmr_dualloop.tools.launch import Child, Launch, main, parse_args, stop_children
 
 STARTED = re.compile(r'\[wmr-launch\] started (\w+) \(pid (\d+)\)')
 RESTARTED = re.compile(r'\[wmr-launch\] restarted (\w+) \(pid (\d+), restart (\d+)\)')
+
+
+def recorded_tracking(path):
+    """``(last odometry stamp, position error there, largest torque)`` of a recording, the
+    error against the trajectory:
+    from the plant's odometry alone, so it holds however late the recorder matched the
+    endpoints of a restarted node (its discovery took 1-10 s after a SIGKILL here)."""
+    from wmr_dualloop.core.trajectories import make_trajectory
+    run = read_run(path)
+    t, (x, y, _) = run['time'][-1], run['odom'][-1]
+    ref = make_trajectory(load_experiment_config(CONFIG).trajectory).sample(t)
+    return (float(t), float(((ref.x - x) ** 2 + (ref.y - y) ** 2) ** 0.5),
+            float(abs(run['torques']).max()))
 
 
 class Launcher:
@@ -175,10 +189,10 @@ def test_sigint_to_the_launcher_stops_cleanly(ros_env):
 
 
 def test_restart_brings_a_killed_lmpc_back_and_tracking_resumes(tmp_path, ros_env):
-    path = tmp_path / 'metrics.json'
+    path, record = tmp_path / 'metrics.json', tmp_path / 'run.mcap'
     started = time.monotonic()
     run = Launcher('--mode', 'realtime', '--duration', '10', '--restart', '--json', str(path),
-                   env=ros_env)
+                   '--record', str(record), env=ros_env)
     pids = run.children()
     run.wait_for_the_plant()
     time.sleep(3.0)
@@ -190,20 +204,20 @@ def test_restart_brings_a_killed_lmpc_back_and_tracking_resumes(tmp_path, ros_en
     assert [(name, count) for name, _, count in restarted] == [('lmpc', '1')], err
     metrics = json.loads(path.read_text())
     assert metrics['restarts'] == {'lmpc': 1}
-    # The reference comes from the LMPC: without the restart the trace ends at the kill.
-    assert metrics['sim_time_s'] == pytest.approx(10.0)
-    # Measured in seven runs: final error 0.3-3.4 mm against 0.4 mm without the kill, and
-    # 1.7 m at 10 s without the restart, the robot at rest. The new LMPC planned again
-    # 1.7-3.2 simulated s after the kill, the inner loop following the stored plan meanwhile.
-    assert metrics['final_position_error_m'] < 0.02
-    assert metrics['max_abs_torque_nm'] <= load_experiment_config(CONFIG).force.torque_limit
+    # Measured: final error 0.3-3.4 mm against 0.4 mm without the kill, and 1.7 m at 10 s
+    # without the restart, the robot at rest. The inner loop follows the stored plan (4 s)
+    # until the new LMPC plans again.
+    end, error, torque = recorded_tracking(record)
+    assert end == pytest.approx(10.0) and error < 0.02, err
+    assert torque <= load_experiment_config(CONFIG).force.torque_limit
     assert_no_orphans([*pids.values(), *(int(pid) for _, pid, _ in restarted)])
     assert time.monotonic() - started < 40
 
 
 def test_a_lockstep_run_carries_on_after_an_lmpc_restart(tmp_path, ros_env):
-    path = tmp_path / 'metrics.json'
-    run = Launcher('--duration', '30', '--restart', '--json', str(path), env=ros_env)
+    path, record = tmp_path / 'metrics.json', tmp_path / 'run.mcap'
+    run = Launcher('--duration', '30', '--restart', '--json', str(path), '--record',
+                   str(record), env=ros_env)
     pids = run.children()
     run.wait_for_the_plant()
     time.sleep(1.0)
@@ -211,13 +225,14 @@ def test_a_lockstep_run_carries_on_after_an_lmpc_restart(tmp_path, ros_env):
     code = run.finish(timeout=90)
     err = run.stderr
     assert code == 0, err
-    metrics = json.loads(path.read_text())
-    assert metrics['restarts'] == {'lmpc': 1} and metrics['sim_time_s'] == pytest.approx(30), err
+    assert json.loads(path.read_text())['restarts'] == {'lmpc': 1}
     # The plant waited for the outer step the dead LMPC did not finish (sending its odometry
     # again every stall_timeout); the new LMPC decided on the first odometry it got.
     headless = compute_metrics(run_experiment(load_experiment_config(CONFIG), 30.0))
-    assert metrics['final_position_error_m'] < 2 * headless['final_position_error_m'] + 1e-3
-    assert metrics['max_abs_torque_nm'] <= load_experiment_config(CONFIG).force.torque_limit
+    end, error, torque = recorded_tracking(record)
+    assert end == pytest.approx(30.0)
+    assert error < 2 * headless['final_position_error_m'] + 1e-3, err
+    assert torque <= load_experiment_config(CONFIG).force.torque_limit
     restarted = [int(pid) for _, pid, _ in RESTARTED.findall(err)]
     assert_no_orphans([*pids.values(), *restarted])
 

@@ -43,7 +43,7 @@ LMPC_STATUS_FIELDS = ('stamp', 'solved', 'reason_code', 'steps_since_solve', 'de
                       'e_y', 'e_theta', 'v_c', 'omega_c', 'overruns', 'odometry_age')
 """Fields of ``lmpc_status`` (``layout.dim[0].label`` joins them with ','); times in s,
 ``solve_time`` nan when the step did not solve, ``reason_code`` indexes :data:`REASON_CODES`,
-``odometry_age`` wall seconds since the odometry the step used arrived (nan in lockstep).
+``odometry_age`` the age of the odometry the step used, in the node's time (nan in lockstep).
 A ``stale`` row (no odometry for ``odometry_timeout``) is stamped with the node's clock and
 has nan errors."""
 

@@ -17,23 +17,24 @@ For every odometry it publishes ``reference`` (Odometry, frame odom, child ``ref
 the reference pose and ``[v_r, omega_r]`` at that stamp; once at start ``reference_path``
 (Path, transient local) over ``duration`` (60 s when 0) at 0.1 s spacing.
 
-Stale odometry (realtime): once the newest odometry arrived more than ``odometry_timeout``
-wall seconds ago (wall time, because with ``use_sim_time`` the clock stops with the plant), a
-steady timer every h stops commanding motion with :meth:`MotionController.stop` (the command
-goes to rest within the increment bounds; stamped with the node's clock, kept newer than the
-last command), publishes a ``stale`` status row each time and warns (throttled). The next
-odometry restarts the outer loop as at start: previous command from the measured velocity,
-a fresh solve. Lockstep has no such timer: there the plant waits for the graph.
+Stale odometry (realtime): when the timer finds the newest odometry older than
+``odometry_timeout`` in the node's time (ROS time: simulated with ``use_sim_time``, which
+stops with the plant, so a dead plant is no stale odometry), the outer loop stops commanding
+motion with :meth:`MotionController.stop` (the command goes to rest within the increment
+bounds; stamped with the node's clock, kept newer than the last command), publishes a
+``stale`` status row each period and warns (throttled). The next odometry restarts the outer
+loop as at start: previous command from the measured velocity, a fresh solve. Lockstep has
+no such check: there the plant waits for the graph. The same timer, not a second one on the
+steady clock: rclpy's EventsExecutor served this node's ROS-time timer up to a second late
+with a steady-clock timer beside it.
 """
 
 import math
 import sys
-import time
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry, Path
-from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
@@ -93,7 +94,6 @@ class LmpcNode(Node):
         self._reference_msg.header.frame_id = 'odom'
         self._reference_msg.child_frame_id = 'reference'
         self._latest = None          # (stamp ns, t, pose) of the newest odometry
-        self._arrival = None         # wall time [s] it arrived
         self._decided_ns = None      # stamp of the last outer step
         self._decided = ()           # its messages, sent again when its odometry repeats
         self._started = False        # False before the first odometry and while it is stale
@@ -102,8 +102,6 @@ class LmpcNode(Node):
         self.create_subscription(Odometry, 'odom', self._on_odom, qos('state'), raw=True)
         if not self.lockstep:
             self._timer = self.create_timer(self.period, self._on_timer)
-            self._watchdog = self.create_timer(
-                self.period, self._check_odometry, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._publish_path(configs['node'].duration or PATH_DEFAULT)
         self.get_logger().info(
             f'{motion.controller}, h = {self.period:g} s, N_p = {motion.lmpc.prediction_horizon}'
@@ -136,7 +134,6 @@ class LmpcNode(Node):
                                       'stamp went backwards'):
             return
         t = ns / 1e9
-        self._arrival = time.monotonic()
         restart = not self._started
         if restart:
             if self.stale:
@@ -165,14 +162,13 @@ class LmpcNode(Node):
         self._publish_reference(ns, t, reference)
 
     def _on_timer(self):
+        if self._latest is None:
+            return      # nothing commanded yet
         if self._started and self._latest[0] != self._decided_ns:
             self._decide(*self._latest)
-
-    def _check_odometry(self):
-        """Realtime watchdog: stop commanding motion while the odometry is stale."""
-        if self._arrival is None:
-            return      # nothing commanded yet
-        age = time.monotonic() - self._arrival
+            return
+        now = self.get_clock().now().nanoseconds
+        age = (now - self._latest[0]) / 1e9
         if age <= self.odometry_timeout:
             return
         self._started = False
@@ -183,14 +179,15 @@ class LmpcNode(Node):
         else:
             self.get_logger().warning(f'still no odometry ({age:.1f} s): holding at rest',
                                       throttle_duration_sec=5.0)
-        ns = max(self.get_clock().now().nanoseconds, self._decided_ns + 1)
+        ns = max(now, self._decided_ns + 1)
         t = ns / 1e9
         self._publish_step(ns, t, self.motion.stop(t), age)
 
     def _decide(self, ns, t, position):
         """One outer step on the odometry stamped ``ns``; returns the reference at t."""
         out = self.motion.step(t, position)
-        age = math.nan if self.lockstep else time.monotonic() - self._arrival
+        age = math.nan if self.lockstep else \
+            (self.get_clock().now().nanoseconds - ns) / 1e9
         self._publish_step(ns, t, out, age)
         return out.reference
 

@@ -41,9 +41,10 @@ class LmpcNodeConfig(Validated):
                      choices=MODES)
     duration: float = spec('length of the published reference_path [s]; 0 means 60 s', 0.0,
                            lo=0.0, hi=1e6)
-    odometry_timeout: float = spec('realtime: wall seconds since the newest odometry arrived '
-                                   'after which the outer loop stops commanding motion', 0.5,
-                                   lo=0.0, lo_open=True, hi=60.0)
+    odometry_timeout: float = spec('realtime: age of the newest odometry (node time: '
+                                   'simulated with use_sim_time) after which the outer loop '
+                                   'stops commanding motion [s]', 0.5, lo=0.0, lo_open=True,
+                                   hi=60.0)
 
 
 @dataclasses.dataclass(frozen=True)

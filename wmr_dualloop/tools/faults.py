@@ -7,18 +7,22 @@ Each case is one ``wmr-launch --record`` run of the paper scenario (fresh proces
 fault injected; the measurements come from its MCAP recording, so they also show what a user
 analysing the file sees:
 
-- ``rms_position_error_m`` over 10 s to the end, ``peak_error_m`` from the fault's onset to
-  the end (the position error against the trajectory at every odometry stamp, so a gap in the
-  LMPC's ``reference`` does not hide it), ``recovery_s``: from the fault's end until the error
-  stays below ``RECOVERED`` (nan if it never does within the run);
-- ``rest_after_s``: from the onset until |v| < 0.05 m/s (for faults that stop the robot);
+- ``rms_position_error_m`` and ``peak_error_m`` over 10 s (the robot has converged) to the end,
+  of the position error against the trajectory at every odometry stamp (so a gap in the
+  LMPC's ``reference`` does not hide it);
+- for a fault with a window (onset, end): ``recovery_s`` from its end until the error stays
+  below ``RECOVERED`` (nan if it never does within the run), ``rest_after_s`` from its onset
+  until |v| < 0.05 m/s (nan: the robot did not stop before the fault's end);
 - ``max_abs_torque_nm`` against the saturation bound, ``stale_rows`` (``lmpc_status`` rows of
   the outer loop without odometry) and ``restarts`` (the launcher's);
 - ``recording``: ``complete`` when every odometry stamp 0, T, ..., duration is in the file and
   each has its ``reference`` (LMPC), the force controller's four topics and the plant's
   disturbance, plus, in lockstep, when the analysis of the file gives the launcher's live
-  metrics; otherwise what is missing. A killed node's rows between its last message and its
-  restart are counted apart, not called lost: no process published them.
+  metrics; otherwise what is missing. A killed node's rows between its last message and the
+  first of its successor are counted apart (``gap_rows``): the dead process published nothing,
+  and its successor's first messages go out while the middleware is still matching it with
+  the others, which took 1-10 s here after a SIGKILL (so that span is the node's outage as the
+  rest of the graph saw it, not a loss of the recorder).
 
 Cases (``--only`` picks some): ``baseline`` and ``baseline-realtime`` (no fault), ``loss-delay``
 (30 % loss, 100 ms delay), ``outage`` (every outer message stamped 12-20 s lost),
@@ -92,7 +96,7 @@ CASES = (
     Case('baseline', 'none (lockstep)'),
     Case('baseline-realtime', 'none (realtime)', mode='realtime'),
     Case('loss-delay', '30 % loss, 100 ms delay on the outer->inner link',
-         link={'loss': 0.3, 'delay': 0.1, 'seed': 1}, window=(0.0, 0.0)),
+         link={'loss': 0.3, 'delay': 0.1, 'seed': 1}),
     Case('outage', f'link outage {OUTAGE[0]:g}-{OUTAGE[1]:g} s (every message lost)',
          link={'outage': list(OUTAGE)}, window=OUTAGE),
     Case('lmpc-kill', f'SIGKILL of lmpc at ~{ONSET:g} s, restarted (realtime)',
@@ -100,7 +104,7 @@ CASES = (
     Case('force-kill', f'SIGKILL of force_controller at ~{ONSET:g} s, restarted (realtime)',
          mode='realtime', kill='force_controller'),
     Case('overrun', 'every solve slower than its budget (solve_budget 1 us)',
-         lmpc={'solve_budget': 1e-6}, window=(0.0, 0.0)),
+         lmpc={'solve_budget': 1e-6}),
 )
 
 
@@ -177,6 +181,7 @@ def measure(series, config, duration, window, down=None):
     error = np.hypot(ref.x - odom[:, 0], ref.y - odom[:, 1])
     after = t >= 10.0
     figures = {'rms_position_error_m': float(np.sqrt(np.mean(error[after] ** 2))),
+               'peak_error_m': float(error[after].max()),
                'max_abs_torque_nm': float(np.abs(series['torques']).max()),
                'torque_limit_nm': config.force.torque_limit}
     stale = REASON_CODES[STALE]
@@ -184,29 +189,28 @@ def measure(series, config, duration, window, down=None):
     if window is not None:
         onset, end = window
         late = t >= onset
-        figures['peak_error_m'] = float(error[late].max())
         tracking = error < RECOVERED
         bad = np.nonzero(~tracking & (t >= end))[0]
         figures['recovery_s'] = (0.0 if bad.size == 0 else
                                  float(t[bad[-1] + 1] - end) if bad[-1] + 1 < t.size
                                  else math.nan)
-        resting = np.nonzero(late & (np.abs(odom[:, 2]) < AT_REST))[0]
+        resting = np.nonzero(late & (t <= end) & (np.abs(odom[:, 2]) < AT_REST))[0]
         figures['rest_after_s'] = float(t[resting[0]] - onset) if resting.size else math.nan
     period = config.timing.inner_period
     expected = {int(round(k * period * 1e9)) for k in range(int(round(duration / period)) + 1)}
     stamps = series['stamps']
     missing = {'odom': len(expected - stamps['odom'])}
-    unpublished = 0
+    gap = 0
     for topic in ('reference', *ANSWERS):
         gone = stamps['odom'] - stamps[topic]
         if down is not None and topic in PUBLISHED_BY[down[0]]:
-            # The killed node's own rows while it was down: never published, not lost.
+            # The killed node's own rows while it was out of the graph: not the recorder's loss.
             quiet = {s for s in gone if down[1] * 1e9 < s < down[2] * 1e9}
-            unpublished += len(quiet)
+            gap += len(quiet)
             gone -= quiet
         missing[topic] = len(gone)
     figures['missing'] = {k: v for k, v in missing.items() if v}
-    figures['unpublished_rows'] = unpublished
+    figures['gap_rows'] = gap
     return figures
 
 
@@ -252,9 +256,9 @@ def run_case(config_path, case, duration, directory):
         complete = all(recorded[k] == live[k] for k in (
             'rms_position_error_m', 'final_position_error_m', 'max_abs_torque_nm', 'solves'))
     figures['recording'] = 'complete' if complete else f'missing {figures["missing"]}'
-    if figures['unpublished_rows']:
-        figures['recording'] += (f' ({figures["unpublished_rows"]} rows of {case.kill} '
-                                 'never published while it was down)')
+    if figures['gap_rows']:
+        figures['recording'] += (f' ({figures["gap_rows"]} rows of {case.kill} absent '
+                                 f'while it was out, {window[1] - window[0]:.2f} s)')
     return figures
 
 
@@ -284,8 +288,9 @@ def bad_parameters(config_path, directory):
 
 def format_table(results):
     """A Markdown table of the measured cases."""
-    head = ('| case | fault | exit | RMS 10 s-end [mm] | peak after onset [mm] | at rest after '
-            '[s] | recovered after [s] | max abs torque [N m] | stale rows | restarts | '
+    head = ('| case | fault | exit | RMS 10 s-end [mm] | peak 10 s-end [mm] | at rest after '
+            'onset [s] | tracking again after [s] | max abs torque [N m] | stale rows | '
+            'restarts | '
             'recording |\n|' + ' --- |' * 11)
     rows = [head]
     for r in results:

@@ -356,6 +356,7 @@ class Launch:
         self.restarts = {}          # name -> restarts so far
         self.interrupted = False
         self.metrics = None
+        self.matched = {}           # topic -> publishers the observer matched at the end
 
     def _on_signal(self, number, _frame):
         if not self.interrupted:
@@ -402,6 +403,7 @@ class Launch:
             yaml.safe_dump(node_overrides(self.args), stream)
         try:
             status = self._run(observer, env)
+            self.matched = {t: observer.publishers(t) for t in INNER_HEADER_TOPICS}
         finally:
             stop_children(self.children + self.replaced)
             directory.cleanup()
@@ -549,6 +551,12 @@ class Launch:
         metrics['realtime_factor'] = float(trace.time[-1] / wall) if wall > 0 else math.nan
         if builder.dropped:
             _log(f'{builder.dropped} inner-loop rows incomplete (dropped)')
+        odom_end = builder.last_stamp('odom')
+        for topic in INNER_HEADER_TOPICS:
+            last = builder.last_stamp(topic)
+            if last is not None and last < odom_end - 1e-9:
+                _log(f'{topic}: nothing after t = {last:g} s (odometry to {odom_end:g} s, '
+                     f'{self.matched.get(topic, "?")} publisher(s) matched at the end)')
         if self.args.mode == 'realtime':
             metrics.update(timing_figures(builder.plant_status(),
                                           self.period / self.args.realtime_factor))
