@@ -200,17 +200,20 @@ def measure(series, config, duration, window, down=None):
     expected = {int(round(k * period * 1e9)) for k in range(int(round(duration / period)) + 1)}
     stamps = series['stamps']
     missing = {'odom': len(expected - stamps['odom'])}
-    gap = 0
+    gap = set()
     for topic in ('reference', *ANSWERS):
         gone = stamps['odom'] - stamps[topic]
-        if down is not None and topic in PUBLISHED_BY[down[0]]:
-            # The killed node's own rows while it was out of the graph: not the recorder's loss.
-            quiet = {s for s in gone if down[1] * 1e9 < s < down[2] * 1e9}
-            gap += len(quiet)
+        if down is not None and topic in PUBLISHED_BY[down[0]] and len(stamps[topic]) > 1:
+            # The killed node's own rows while that topic was out of the graph (each topic's
+            # endpoints match anew): not the recorder's loss.
+            own = np.array(sorted(stamps[topic]))
+            i = int(np.argmax(np.diff(own)))
+            quiet = {s for s in gone if own[i] < s < own[i + 1]}
+            gap |= quiet
             gone -= quiet
         missing[topic] = len(gone)
     figures['missing'] = {k: v for k, v in missing.items() if v}
-    figures['gap_rows'] = gap
+    figures['gap_rows'] = len(gap)
     return figures
 
 
@@ -258,7 +261,8 @@ def run_case(config_path, case, duration, directory):
     figures['recording'] = 'complete' if complete else f'missing {figures["missing"]}'
     if figures['gap_rows']:
         figures['recording'] += (f' ({figures["gap_rows"]} rows of {case.kill} absent '
-                                 f'while it was out, {window[1] - window[0]:.2f} s)')
+                                 f'while it was out; {window[1] - window[0]:.2f} s without '
+                                 f'{"lmpc_status" if case.kill == "lmpc" else "torques"})')
     return figures
 
 
