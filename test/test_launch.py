@@ -80,6 +80,14 @@ class Launcher:
         while 'publishing odometry' not in self.stderr and time.monotonic() < deadline:
             time.sleep(0.05)
 
+    def kill_when_running(self, node, after):
+        """SIGKILL ``node`` ``after`` wall seconds into the plant's run; the first pids."""
+        pids = self.children()
+        self.wait_for_the_plant()
+        time.sleep(after)
+        os.kill(pids[node], signal.SIGKILL)
+        return pids
+
     def finish(self, timeout):
         """Wait for the launcher to end; its exit status."""
         try:
@@ -147,10 +155,7 @@ def test_namespaced_lockstep_run_returns_the_metrics_and_leaves_nothing_behind(t
 
 def test_a_dead_node_makes_the_exit_status_nonzero_while_the_others_run_on(ros_env):
     run = Launcher('--mode', 'realtime', '--duration', '4', env=ros_env)
-    pids = run.children()
-    run.wait_for_the_plant()
-    time.sleep(0.5)
-    os.kill(pids['lmpc'], signal.SIGKILL)
+    pids = run.kill_when_running('lmpc', after=0.5)
     killed = time.monotonic()
     code = run.finish(timeout=60)
     err = run.stderr
@@ -193,10 +198,7 @@ def test_restart_brings_a_killed_lmpc_back_and_tracking_resumes(tmp_path, ros_en
     started = time.monotonic()
     run = Launcher('--mode', 'realtime', '--duration', '10', '--restart', '--json', str(path),
                    '--record', str(record), env=ros_env)
-    pids = run.children()
-    run.wait_for_the_plant()
-    time.sleep(3.0)
-    os.kill(pids['lmpc'], signal.SIGKILL)
+    pids = run.kill_when_running('lmpc', after=3.0)
     code = run.finish(timeout=60)
     err = run.stderr
     assert code == 0, err
@@ -218,10 +220,7 @@ def test_a_lockstep_run_carries_on_after_an_lmpc_restart(tmp_path, ros_env):
     path, record = tmp_path / 'metrics.json', tmp_path / 'run.mcap'
     run = Launcher('--duration', '30', '--restart', '--json', str(path), '--record',
                    str(record), env=ros_env)
-    pids = run.children()
-    run.wait_for_the_plant()
-    time.sleep(1.0)
-    os.kill(pids['lmpc'], signal.SIGKILL)
+    pids = run.kill_when_running('lmpc', after=1.0)
     code = run.finish(timeout=90)
     err = run.stderr
     assert code == 0, err
@@ -257,10 +256,7 @@ def test_a_death_beyond_max_restarts_counts(ros_env):
 
 def test_restart_never_restarts_the_plant(ros_env):
     run = Launcher('--mode', 'realtime', '--duration', '30', '--restart', env=ros_env)
-    pids = run.children()
-    run.wait_for_the_plant()
-    time.sleep(0.5)
-    os.kill(pids['plant_sim'], signal.SIGKILL)
+    pids = run.kill_when_running('plant_sim', after=0.5)
     killed = time.monotonic()
     code = run.finish(timeout=40)
     err = run.stderr
