@@ -77,3 +77,15 @@ def test_every_leaf_has_a_documented_spec():
     for cls in NODE_CONFIGS.values():
         names = [name for name, _, spec in parameter_specs(cls) if spec.doc]
         assert len(names) == len(set(names)) > 3
+
+
+def test_node_settings_in_a_file_are_validated_not_called_unknown(tmp_path):
+    good = write(tmp_path, 'force_controller:\n  ros__parameters:\n    plan_wait: 0.005\n'
+                           'plant_sim:\n  ros__parameters:\n    torque_timeout: 0.2\n')
+    assert load_experiment_config(good).force.torque_limit == 20.0
+    bad = write(tmp_path, 'lmpc:\n  ros__parameters:\n    odometry_timeout: -1.0\n')
+    with pytest.raises(ConfigError, match=r'odometry_timeout=-1.0: out of range'):
+        load_experiment_config(bad)
+    with pytest.raises(ConfigError, match='unknown parameter.*plan_wayt'):
+        load_experiment_config(write(tmp_path, 'force_controller:\n  ros__parameters:\n'
+                                               '    plan_wayt: 0.1\n'))

@@ -26,6 +26,7 @@ from .disturbances import DisturbanceConfig
 from .errors import ConfigError
 from .force_controller import ForceConfig
 from .motion_controller import MotionConfig
+from .node_settings import NODE_SETTINGS
 from .plant import ModelConfig, PlantConfig
 from .trajectories import TrajectoryConfig
 from .validation import Validated, spec
@@ -200,6 +201,7 @@ def load_experiment_config(path=None, overrides=None):
     for node, cls in NODE_CONFIGS.items():
         flat = dict(sections[node])
         nodes[node] = build(cls, flat)
+        build(NODE_SETTINGS[node], flat)    # validated here, used by the node itself
         reject_unknown(flat, f'the {node} section')
     return ExperimentConfig(model=parts['model'], trajectory=parts['trajectory'],
                             timing=parts['timing'], motion=nodes['lmpc'],

@@ -37,6 +37,7 @@ import os
 import struct
 
 from ..core.motion_controller import REASONS
+from ..core.node_settings import MODES  # noqa: F401 (the nodes' modes, shared here)
 
 LMPC_STATUS_FIELDS = ('stamp', 'solved', 'reason_code', 'steps_since_solve', 'deviation',
                       'threshold', 'step_time', 'solve_time', 'solves', 'failures', 'e_x',
@@ -83,9 +84,6 @@ class MessageFilter:
 def finite(values):
     """Whether every number in ``values`` is finite."""
     return all(math.isfinite(v) for v in values)
-
-
-MODES = ('lockstep', 'realtime')
 
 
 def seconds_to_ns(t):
