@@ -51,16 +51,19 @@ def test_runs_are_deterministic():
     np.testing.assert_array_equal(a.state, b.state)
 
 
-def test_link_delay_shifts_the_command():
+def test_a_late_plan_joins_the_ramp_it_would_have_started_in_time():
     config = load_experiment_config(PAPER)
     force = dataclasses.replace(config.force, link=LinkConfig(delay=0.05))
     delayed = dataclasses.replace(config, force=force)
     base, late = run_experiment(config, 1.0), run_experiment(delayed, 1.0)
-    # The first command comes from the same initial state; delayed, its ramp starts 5 inner
-    # periods later (until then the inner loop asks for rest).
+    # The first command comes from the same initial state. Delayed, the inner loop asks for
+    # rest for 5 inner periods, then, from its arrival, gives the command the ramp begun at
+    # t = 0 gives at that time. Later plans are late too, and the robot's path parts after
+    # 0.2 s.
     np.testing.assert_allclose(late.outer_command[0], base.outer_command[0])
-    np.testing.assert_allclose(late.command[5:15], base.command[0:10], atol=1e-12)
     np.testing.assert_allclose(late.command[:5], 0.0)
+    np.testing.assert_allclose(late.command[5:20], base.command[5:20], atol=1e-12)
+    assert np.abs(late.command[20:] - base.command[20:]).max() > 1e-6
 
 
 def test_lost_messages_are_bridged_by_the_stored_plan():

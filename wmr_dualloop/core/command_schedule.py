@@ -45,6 +45,7 @@ class Target(NamedTuple):
     value: np.ndarray
     ramp: Optional[float]
     source: str
+    since: Optional[float] = None   # when the row became valid (stamp + offset); None: now
 
 
 class CommandSchedule:
@@ -101,9 +102,10 @@ class CommandSchedule:
         if row < 0 or row == self._row:
             return None
         self._row = row
-        return self._switch(self._plan[row], None, PLAN)
+        since = self._stamp + (self._offsets[row] if cfg.follow_plan else 0.0)
+        return self._switch(self._plan[row], None, PLAN, since)
 
-    def _switch(self, value, ramp, source):
+    def _switch(self, value, ramp, source, since=None):
         self._current = np.array(value)
         self.source = source
-        return Target(self._current.copy(), ramp, source)
+        return Target(self._current.copy(), ramp, source, since)

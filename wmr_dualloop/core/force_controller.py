@@ -18,6 +18,15 @@ command by T_r / 2 on average; the LMPC's model accounts for it (:mod:`.lmpc`), 
 ramp time is a shared timing parameter rather than the inner loop's alone. The feed-forward
 derivative ``eta_c'(t) = (eta_new - eta_0) S'(u) / T_r`` is continuous and zero at both ends,
 so the torque does not jump when a command arrives.
+
+A late command. The ramp starts when the command becomes valid (its plan row's stamp plus
+offset), not when it arrives: a row arriving delta after that, while the ramp begun then is
+still on (it went to the previous plan's row for the same instant), retargets that ramp
+instead of starting a new one. The command then is what it would have been had the plan come
+in time, after a step of ``(eta_new - eta_old) S(delta / T_r)`` at arrival (0.7 % of the
+change for a realtime loop's 10 ms). Starting afresh at arrival instead lagged the command by
+delta and cost the paper scenario RMS 1.27 mm instead of 0.77 mm at 10 ms of delay, and
+2.0 mm at 50 ms.
 """
 
 import dataclasses
@@ -100,9 +109,9 @@ class ForceController:
         """A single desired velocity ``[v_c, omega_c]`` valid from ``t`` (a one-row plan)."""
         return self.offer(t, [command])
 
-    def _ramp_to(self, t, target, ramp):
-        """Ramp from the value held at ``t`` to ``target``."""
-        self._ramp = (float(t), self._shaped(t)[0], target,
+    def _ramp_to(self, t, target, ramp, start=None):
+        """Ramp from ``start`` (default: the value held) at ``t`` to ``target``."""
+        self._ramp = (float(t), self._shaped(t)[0] if start is None else start, target,
                       self.ramp_time if ramp is None else ramp)
 
     def _shaped(self, t):
@@ -126,7 +135,10 @@ class ForceController:
                 self.schedule.offer(t - 1e-6, [measured])
         target = self.schedule.update(t)
         if target is not None:
-            self._ramp_to(t, target.value, target.ramp)
+            late = target.since is not None and target.since < t - 1e-9 \
+                and abs(self._ramp[0] - target.since) < 1e-9
+            self._ramp_to(self._ramp[0] if late else t, target.value, target.ramp,
+                          self._ramp[1] if late else None)
         if not self.started:
             self.observer.reset(measured)
             self._time, self._channels = float(t), np.zeros(2)
