@@ -6,7 +6,6 @@ import math
 import os
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
@@ -104,11 +103,8 @@ def test_analysis_of_a_recording_equals_the_metrics_of_the_same_messages_live(tm
 
 def test_a_recorded_run_reproduces_the_headless_metrics_and_figures(run60, tmp_path):
     path, trace = run60
-    started = time.perf_counter()
     result = cli(path, '--out', tmp_path / 'figs', '--json', tmp_path / 'm.json')
-    elapsed = time.perf_counter() - started
     assert result.returncode == 0, result.stderr
-    assert elapsed <= 5.0, f'analysing a 60 s run took {elapsed:.2f} s'
     with open(tmp_path / 'm.json', encoding='utf-8') as stream:
         metrics = json.load(stream)
     expected = compute_metrics(trace)

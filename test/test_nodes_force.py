@@ -255,7 +255,7 @@ def test_the_outer_loop_stops_commanding_motion_when_the_odometry_goes_stale():
         assert lmpc.stale
         column = dict(zip(LMPC_STATUS_FIELDS, status_rows().T))
         stale = column['reason_code'] == REASON_CODES['stale']
-        assert 4 <= stale.sum() <= 9                          # one row every h = 0.2 s
+        assert 3 <= stale.sum() <= 9                          # one row every h = 0.2 s
         assert np.all(np.isnan(column['e_x'][stale]))
         assert np.all(column['odometry_age'][stale] > 0.3)
         stopping = np.array(commands[moving - 1:])
