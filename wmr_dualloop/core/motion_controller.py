@@ -201,8 +201,7 @@ class MotionController:
         previous = self.previous_command
         command = np.sign(previous) * np.maximum(np.abs(previous) - lmpc.increment_bounds, 0.0)
         command = np.clip(command, -lmpc.velocity_bounds, lmpc.velocity_bounds)
-        self.previous_command = command
-        self.plan, self.steps_since_solve = None, 0
+        self.restart(command)
         ref = self.trajectory.sample(t)
         nan = float('nan')
         return MotionOutput(command, np.full(3, nan),

@@ -37,7 +37,6 @@ import os
 import struct
 
 from ..core.motion_controller import REASONS
-from ..core.node_settings import MODES  # noqa: F401 (the nodes' modes, shared here)
 
 LMPC_STATUS_FIELDS = ('stamp', 'solved', 'reason_code', 'steps_since_solve', 'deviation',
                       'threshold', 'step_time', 'solve_time', 'solves', 'failures', 'e_x',

@@ -12,8 +12,7 @@ MCAP recording later; messages are read by attribute only, so decoded recordings
 ``disturbance_estimate``  ``d^_v``, ``d^_omega`` (accel linear.x, angular.z)
 ``disturbance``           true lumped disturbance ``[d_v, d_omega]``
 ``lmpc_status``           outer rows (fields named by ``layout.dim[0].label``); ``stale``
-                          rows (no odometry) are not outer steps: counted in
-                          :attr:`TraceBuilder.stale_steps`
+                          rows (no odometry) are not outer steps and are skipped
 ``plant_status``          the pulse window (unless given) and the plant's timing figures
 ========================  =================================================================
 
@@ -78,7 +77,6 @@ class TraceBuilder:
         self._pulse_given = pulse_window is not None
         self._rows = {name: {} for name in INNER_TOPICS}
         self._outer = {}
-        self._stale = set()
         self._plant = {}
         self._index = {}
         self.counts = dict.fromkeys(TOPICS, 0)
@@ -91,11 +89,8 @@ class TraceBuilder:
             self._rows[topic][stamp_ns(msg.header.stamp)] = self._values(topic, msg)
         elif topic == 'lmpc_status':
             row = [msg.data[i] for i in _columns(msg, _OUTER_FIELDS, self._index)]
-            key = int(round(row[0] * 1e9))
-            if row[-1] == _STALE_CODE:
-                self._stale.add(key)
-            else:
-                self._outer[key] = row
+            if row[-1] != _STALE_CODE:
+                self._outer[int(round(row[0] * 1e9))] = row
         elif topic == 'plant_status':
             row = [msg.data[i] for i in _columns(msg, PLANT_STATUS_FIELDS, self._index)]
             self._plant[int(round(row[0] * 1e9))] = row
@@ -115,11 +110,6 @@ class TraceBuilder:
         if topic in ('smoothed_command', 'velocity_estimate'):
             return (msg.twist.linear.x, msg.twist.angular.z)
         return (msg.accel.linear.x, msg.accel.angular.z)
-
-    @property
-    def stale_steps(self):
-        """Number of ``stale`` status rows (the outer loop without odometry)."""
-        return len(self._stale)
 
     def missing_topics(self):
         """The required topics that received no message."""

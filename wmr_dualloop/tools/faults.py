@@ -206,9 +206,8 @@ def measure(series, config, duration, window, down=None):
         if down is not None and topic in PUBLISHED_BY[down[0]] and len(stamps[topic]) > 1:
             # The killed node's own rows while that topic was out of the graph (each topic's
             # endpoints match anew): not the recorder's loss.
-            own = np.array(sorted(stamps[topic]))
-            i = int(np.argmax(np.diff(own)))
-            quiet = {s for s in gone if own[i] < s < own[i + 1]}
+            before, after = longest_gap(stamps[topic])
+            quiet = {s for s in gone if before < s < after}
             gap |= quiet
             gone -= quiet
         missing[topic] = len(gone)
@@ -221,11 +220,17 @@ def down_window(series, node):
     """``(node, last stamp before, first stamp after)`` the longest gap in the stamps of what
     ``node`` publishes at every step (the process down), from the recording."""
     if node == 'lmpc':
-        stamps = np.array(sorted(row[0] for row in series['status']))
-    else:
-        stamps = np.array(sorted(series['stamps']['wheel_torques'])) / 1e9
-    i = int(np.argmax(np.diff(stamps)))
-    return node, float(stamps[i]), float(stamps[i + 1])
+        before, after = longest_gap(row[0] for row in series['status'])
+        return node, float(before), float(after)
+    before, after = longest_gap(series['stamps']['wheel_torques'])
+    return node, before / 1e9, after / 1e9
+
+
+def longest_gap(stamps):
+    """``(last stamp before, first stamp after)`` the longest gap between ``stamps``."""
+    ordered = np.array(sorted(stamps))
+    i = int(np.argmax(np.diff(ordered)))
+    return ordered[i], ordered[i + 1]
 
 
 def run_case(config_path, case, duration, directory):
