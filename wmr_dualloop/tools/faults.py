@@ -122,15 +122,20 @@ def _config_file(config_path, lmpc, directory):
     return path
 
 
+def _ros_env():
+    """This process's environment with DDS discovery kept on this machine unless set."""
+    env = dict(os.environ)
+    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    return env
+
+
 def launch(config_path, case, duration, record, metrics_path):
     """Run ``wmr-launch`` for ``case``; ``(exit status, stderr text)``."""
     command = [sys.executable, '-m', 'wmr_dualloop.tools.launch', '--config', config_path,
                '--mode', case.mode, '--duration', repr(float(duration)), '--record', record,
                '--json', metrics_path, *case.arguments]
-    env = dict(os.environ)
-    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                               text=True, env=env)
+                               text=True, env=_ros_env())
     lines = []
     reader = threading.Thread(target=lambda: lines.extend(process.stderr), daemon=True)
     reader.start()
@@ -288,7 +293,8 @@ def bad_parameters(config_path, directory):
             yaml.safe_dump(broken, stream)
         started = time.perf_counter()
         result = subprocess.run([sys.executable, '-m', 'wmr_dualloop.tools.launch', '--config',
-                                 path, '--duration', '1'], capture_output=True, text=True)
+                                 path, '--duration', '1'], capture_output=True, text=True,
+                                env=_ros_env())
         line = next((line for line in result.stderr.splitlines() if 'error' in line), '')
         results.append({'case': f'bad-parameter ({label})', 'exit_status': result.returncode,
                         'wall_s': time.perf_counter() - started, 'message': line.strip()})
@@ -338,7 +344,6 @@ def main(argv=None):
     args = parser.parse_args(argv)
     if args.duration <= ONSET + 10:
         parser.error(f'--duration must exceed {ONSET + 10:g} s')
-    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     config_path = os.path.abspath(args.config)
     scratch = None if args.out else tempfile.TemporaryDirectory(prefix='wmr-faults-')
     directory = args.out or scratch.name
