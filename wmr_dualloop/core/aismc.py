@@ -90,36 +90,41 @@ class SlidingModeController:
         """The sliding variables s ``(2,)`` of the last step."""
         return np.array(self._surface)
 
-    def channel(self, index, command, rate, velocity, disturbance, elapsed, saturated):
-        """The channel torque of channel ``index`` (floats in and out; module docstring),
-        updating its integral, surface and gain."""
-        cfg = self.config
-        p = cfg.angular.surface_gain if index else cfg.linear.surface_gain
-        error = command - velocity
-        shaped = fal(error, cfg.sigma, cfg.delta)
-        if self._first:
-            integral = -error / p
-        else:
-            integral = self._integral[index] + (0.0 if saturated else elapsed * shaped)
-        self._integral[index] = integral
-        surface = error + p * integral
-        gain = min(self._gain[index] + elapsed * cfg.adaptation_rate * abs(surface),
-                   cfg.gamma_max)
-        self._surface[index], self._gain[index] = surface, gain
-        switching = gain * min(max(surface / cfg.boundary_layer, -1.0), 1.0)
-        compensation = disturbance if cfg.disturbance_compensation else 0.0
-        return (rate + p * shaped - compensation + switching) / self._gains[index]
+    def signals(self):
+        """``(surface, gain)`` of the last step as tuples of floats (what the force controller
+        records every period, without the properties' arrays)."""
+        return tuple(self._surface), tuple(self._gain)
 
     def step(self, command, command_rate, velocity, disturbance, elapsed, saturated):
         """Return the channel torques ``[tau_l + tau_r, tau_l - tau_r]`` (unsaturated), a
-        list of two floats.
+        list of two floats, updating each channel's integral, surface and gain (module
+        docstring).
 
         ``velocity`` and ``disturbance`` are the ESO's estimates; ``saturated`` (bool (2,))
         says which channels were clipped on the previous step, whose integral then holds.
         """
-        self._first = self._integral is None
-        if self._first:
+        cfg = self.config
+        first = self._integral is None
+        if first:
             self._integral = [0.0, 0.0]
-        return [self.channel(i, float(command[i]), float(command_rate[i]), float(velocity[i]),
-                             float(disturbance[i]), elapsed, bool(saturated[i]))
-                for i in (0, 1)]
+        sigma, delta, rho, cap = cfg.sigma, cfg.delta, cfg.adaptation_rate, cfg.gamma_max
+        layer, compensate = cfg.boundary_layer, cfg.disturbance_compensation
+        torques = []
+        # Floats, channel by channel: this runs every inner period.
+        for index, p in enumerate((cfg.linear.surface_gain, cfg.angular.surface_gain)):
+            error = float(command[index]) - float(velocity[index])
+            shaped = fal(error, sigma, delta)
+            if first:
+                integral = -error / p
+            else:
+                integral = self._integral[index] + (0.0 if saturated[index] else
+                                                    elapsed * shaped)
+            self._integral[index] = integral
+            surface = error + p * integral
+            gain = min(self._gain[index] + elapsed * rho * abs(surface), cap)
+            self._surface[index], self._gain[index] = surface, gain
+            switching = gain * min(max(surface / layer, -1.0), 1.0)
+            compensation = float(disturbance[index]) if compensate else 0.0
+            torques.append((float(command_rate[index]) + p * shaped - compensation + switching)
+                           / self._gains[index])
+        return torques

@@ -119,15 +119,21 @@ class ForceConfig(Validated):
                                lo_open=True, hi=1e4, live=True)
 
 
-class ForceOutput(NamedTuple):
-    """One inner step's torques and the internal signals worth recording."""
+NO_SIGNALS = (float('nan'), float('nan'))   # the sliding signals of a PI inner loop
 
-    torques: np.ndarray       # (2,) [tau_l, tau_r] after saturation
-    command: np.ndarray       # (2,) smoothed desired velocity
-    command_rate: np.ndarray  # (2,) its derivative
+
+class ForceOutput(NamedTuple):
+    """One inner step's torques and the internal signals worth recording.
+
+    The pairs are tuples of floats (the step runs every inner period, and a 2-element array
+    costs more to make than the step's arithmetic); ``np.asarray`` gives arrays."""
+
+    torques: tuple            # (2,) [tau_l, tau_r] after saturation
+    command: tuple            # (2,) smoothed desired velocity
+    command_rate: tuple       # (2,) its derivative
     estimate: np.ndarray      # (4,) ESO [v^, d^_v, omega^, d^_omega]
-    surface: np.ndarray       # (2,) sliding variables s (nan with inner: pi)
-    gain: np.ndarray          # (2,) adapted switching gains gamma^ (nan with inner: pi)
+    surface: tuple            # (2,) sliding variables s (nan with inner: pi)
+    gain: tuple               # (2,) adapted switching gains gamma^ (nan with inner: pi)
 
 
 class ForceController:
@@ -203,8 +209,9 @@ class ForceController:
         if ramp <= 0.0:
             return list(target), [0.0, 0.0]
         value, slope = shape((t - t0) / ramp)
-        return ([s + (g - s) * value for s, g in zip(start, target)],
-                [(g - s) * slope / ramp for s, g in zip(start, target)])
+        (s_v, s_w), (g_v, g_w) = start, target
+        return ([s_v + (g_v - s_v) * value, s_w + (g_w - s_w) * value],
+                [(g_v - s_v) * slope / ramp, (g_w - s_w) * slope / ramp])
 
     def _renominate(self, target):
         """Anchor the nominal pose at a plan row that has one; drop it on a stop or a row
@@ -297,16 +304,16 @@ class ForceController:
         channels = loop.step(command, rate, tracked, (d_v, d_w), elapsed, self._saturated)
         governed = self._govern(channels, measured, elapsed)
         limit = self.config.torque_limit
-        wheels = split_wheel_torques(channels).tolist()
-        torques = [min(max(w, -limit), limit) for w in wheels]
+        wheels = split_wheel_torques(channels)
+        left, right = wheels
+        torques = (min(max(left, -limit), limit), min(max(right, -limit), limit))
         saturated = torques != wheels
         self._saturated = (saturated or governed[0], saturated or governed[1])
         self.saturated_steps += int(saturated)
         self._channels = wheel_sum_difference(torques)
         self._time = t
         if self._sliding:
-            surface, gain = loop.surface, loop.gain
+            surface, gain = loop.signals()
         else:
-            surface = gain = np.full(2, np.nan)
-        return ForceOutput(np.array(torques), np.array(command), np.array(rate), estimate,
-                           surface, gain)
+            surface = gain = NO_SIGNALS
+        return ForceOutput(torques, tuple(command), tuple(rate), estimate, surface, gain)

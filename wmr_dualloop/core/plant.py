@@ -219,14 +219,18 @@ def _stage_grid(duration, step, lag):
 
 
 def wheel_sum_difference(torques):
-    """``[tau_l, tau_r] -> [tau_l + tau_r, tau_l - tau_r]`` (the paper's tau_bar per channel)."""
-    return np.array([torques[0] + torques[1], torques[0] - torques[1]])
+    """``[tau_l, tau_r] -> (tau_l + tau_r, tau_l - tau_r)`` (the paper's tau_bar per channel).
+
+    A tuple: the inner loop converts every period, where a 2-element array costs more than
+    the arithmetic."""
+    left, right = torques
+    return (left + right, left - right)
 
 
 def split_wheel_torques(channel_torques):
-    """Inverse of :func:`wheel_sum_difference`: ``[tau_v, tau_omega] -> [tau_l, tau_r]``."""
-    return np.array([channel_torques[0] + channel_torques[1],
-                     channel_torques[0] - channel_torques[1]]) / 2.0
+    """Inverse of :func:`wheel_sum_difference`: ``[tau_v, tau_omega] -> (tau_l, tau_r)``."""
+    linear, angular = channel_torques
+    return ((linear + angular) / 2.0, (linear - angular) / 2.0)
 
 
 class Plant:
@@ -262,6 +266,7 @@ class Plant:
         self.state = np.array(state, dtype=float).reshape(5)
         self.time = float(time)
         self._block = None
+        self._nominal = None   # the model lumped_disturbance was last asked about
         self.motor_torques = np.zeros(2)
         self.command = np.zeros(2)
         payload = self.config.payload
@@ -427,9 +432,13 @@ class Plant:
         # Floats, channel by channel: this runs every inner period.
         (c_l, c_r), (m_l, m_r) = self.command.tolist(), self.motor_torques.tolist()
         commanded, motor = (c_l + c_r, c_l - c_r), (m_l + m_r, m_l - m_r)
-        lumped = np.array([d + (b - b_nom) * c + b * (m - c) + e for d, b, b_nom, c, m, e in zip(
-            self._end_disturbance.tolist(), self._gains, nominal.input_gains, commanded, motor,
-            self._end_extra)])
+        if nominal is not self._nominal:
+            self._nominal, self._nominal_gains = nominal, nominal.input_gains
+        (d_v, d_w), (b_v, b_w), (n_v, n_w) = (self._end_disturbance.tolist(), self._gains,
+                                              self._nominal_gains)
+        (c_v, c_w), (m_v, m_w), (e_v, e_w) = commanded, motor, self._end_extra
+        lumped = np.array([d_v + (b_v - n_v) * c_v + b_v * (m_v - c_v) + e_v,
+                           d_w + (b_w - n_w) * c_w + b_w * (m_w - c_w) + e_w])
         if self._encoder is not None:
             gains = np.array(self._gains)
             motor = np.array(motor)

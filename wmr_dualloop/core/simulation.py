@@ -118,12 +118,12 @@ class ClosedLoop:
         rec = {name: np.empty((n, width)) for name, width in
                (('state', 5), ('torques', 2), ('command', 2), ('estimate', 4),
                 ('disturbance', 2))}
-        outer = []
+        outer, outer_every = [], cfg.outer_every
         started = time.perf_counter()
         for j in range(n):
             t = j * period
             measured = self.odometry.step(t, self.plant.odometry())
-            if j % cfg.outer_every == 0:
+            if j % outer_every == 0:
                 out = self.motion.step(t, measured[:3])
                 inbox.receive(t, *self.motion.planned_sequence(out))
                 outer.append((t, out))

@@ -244,7 +244,7 @@ class ForceControllerNode(Node):
         self._velocity.twist.linear.x, self._velocity.twist.angular.z = estimate[0], estimate[2]
         self._disturbance.accel.linear.x = estimate[1]
         self._disturbance.accel.angular.z = estimate[3]
-        self._command.twist.linear.x, self._command.twist.angular.z = out.command.tolist()
+        self._command.twist.linear.x, self._command.twist.angular.z = out.command
         self._answered_ns = ns
         self._publish()
         clamped = self.controller.clamped
