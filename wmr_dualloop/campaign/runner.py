@@ -11,7 +11,10 @@ again.
 
 The cluster is either a local one, ``LocalCluster(n_workers, threads_per_worker=1,
 processes=True)`` listening on 127.0.0.1 only (its HTTP endpoints, the dashboard where bokeh
-is installed, on a free loopback port), or the user's own scheduler and workers
+is installed, on a free loopback port), with the workers' statistical profiler off (it samples
+the running task's stack every 10 ms under the GIL, and a run is one long Python loop: it cost
+about 3 % of each run's time; the dashboard's profile page stays empty), or the user's own
+scheduler and workers
 (``Client('tcp://host:port')``); the workers then need only this package installed: a task
 carries the run's parameters, not files.
 """
@@ -23,6 +26,7 @@ import os
 import socket
 import time
 
+import dask
 import numpy as np
 from dask.system import CPU_COUNT
 from distributed import Client, LocalCluster, as_completed, get_worker
@@ -58,8 +62,9 @@ def dask_client(workers=None, scheduler=None):
         with Client(scheduler) as client:
             yield client
         return
-    with LocalCluster(n_workers=workers or CPU_COUNT, threads_per_worker=1, processes=True,
-                      host='127.0.0.1', dashboard_address='127.0.0.1:0') as cluster, \
+    with dask.config.set({'distributed.worker.profile.enabled': False}), \
+            LocalCluster(n_workers=workers or CPU_COUNT, threads_per_worker=1, processes=True,
+                         host='127.0.0.1', dashboard_address='127.0.0.1:0') as cluster, \
             Client(cluster) as client:
         yield client
 

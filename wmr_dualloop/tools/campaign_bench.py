@@ -39,6 +39,7 @@ from ..campaign.runner import dask_client, run_campaign
 from ..campaign.spec import campaign_from_mapping
 from ..core.config import load_experiment_config
 from ..core.metrics import compute_metrics
+from ..core.qp import available_solvers
 from ..core.simulation import run_experiment
 from .report import write_json
 from .speed import reference_tree, timed_run
@@ -72,13 +73,21 @@ def bench_campaign(parameter_file, runs, duration):
     return campaign_from_mapping(document, 'campaign bench', os.getcwd())
 
 
+def warm_up():
+    """What a worker imports before its first run: the runner, and the QP backends, which
+    :mod:`..core.qp` imports on first use (0.3 s here): paid once per worker, they belong to
+    the cluster's start, not to the runs a 1000-run campaign is extrapolated from."""
+    importlib.import_module('wmr_dualloop.campaign.runner')
+    available_solvers()
+
+
 def campaign_times(campaign, workers):
     """``(start, wall, median wall, median CPU time of a run in its worker)`` [s] of the
     campaign on a new local cluster, into a fresh store."""
     with tempfile.TemporaryDirectory() as out:
         started = time.perf_counter()
         with dask_client(workers) as client:
-            client.run(importlib.import_module, 'wmr_dualloop.campaign.runner')
+            client.run(warm_up)
             start = time.perf_counter() - started
             outcome = run_campaign(campaign, out, client)
     failed = [row for row in outcome.rows if row['status'] != 'ok']
