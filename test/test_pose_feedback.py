@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 import pytest
+import yaml
 
 from wmr_dualloop.core.config import load_experiment_config, replaced
 from wmr_dualloop.core.force_controller import ForceController
@@ -157,3 +158,29 @@ def test_reference_poses_are_the_reference_at_each_row_and_hold_the_robot_to_it(
     reference = compute_metrics(run_experiment(config, 60.0))
     assert reference['rms_position_error_m'] < 0.5 * unicycle['rms_position_error_m']
     assert reference['solves'] <= 98          # the paper's count
+
+
+def _spec_controller(name, lag):
+    """The paper's scenario under ``name`` of config/campaigns/robustness.yaml (the shipped
+    variant, not a copy of it), the plant's torques lagging by ``lag`` seconds unmodelled."""
+    with open('config/campaigns/robustness.yaml') as spec:
+        controllers = {c['name']: c['overrides'] for c in yaml.safe_load(spec)['controllers']}
+    overrides = {**controllers[name], 'plant_sim': {'plant.torque_lag': lag}}
+    return load_experiment_config('config/paper.yaml', overrides)
+
+
+@pytest.mark.parametrize('lag', [0.0, 0.03])
+def test_the_lag_tolerant_variant_tracks_under_drive_lag_where_the_paper_loop_cycles(lag):
+    """``lmpc-triggered-pfr-h0.1-lag-tolerant`` (docs/dual-loop.md) over 30 s: within 0.1 mm
+    RMS and the trigger's few solves with no lag and with an unmodelled 30 ms lag, where the
+    same outer loop over the paper's inner loop limit-cycles (above 5 mm, a solve every
+    step)."""
+    tolerant = compute_metrics(run_experiment(
+        _spec_controller('lmpc-triggered-pfr-h0.1-lag-tolerant', lag), 30.0))
+    assert tolerant['rms_position_error_m'] < 1e-4
+    assert tolerant['solves'] < 100                 # of 301 outer steps
+    if lag:
+        paper_inner = compute_metrics(run_experiment(
+            _spec_controller('lmpc-triggered-pfr-h0.1', lag), 30.0))
+        assert paper_inner['rms_position_error_m'] > 5e-3
+        assert paper_inner['solves'] > 250

@@ -74,6 +74,18 @@ controllers:
              lmpc.control_horizon: 24, lmpc.dv_max: 0.05, lmpc.domega_max: 0.125,
              lmpc.laguerre_pole: 0.9457}
       force_controller: {pose_feedback.enabled: true}
+  # pfr-h0.1 over an inner loop tolerant of the drives' lag (docs/dual-loop.md): the ESO
+  # assumes a 25 ms torque lag and has 3x the velocity gain, the surface's fal a 10x wider
+  # linear zone; kappa = 4 keeps the paper's scenario within 98 solves.
+  - name: lmpc-triggered-pfr-h0.1-lag-tolerant
+    overrides:
+      shared: {timing.outer_period: 0.1, timing.command_ramp: 0.05}
+      lmpc: {controller: lmpc-triggered, plan_poses: reference, lmpc.prediction_horizon: 40,
+             lmpc.control_horizon: 12, lmpc.dv_max: 0.1, lmpc.domega_max: 0.25,
+             lmpc.laguerre_pole: 0.8944, trigger.kappa: 4.0}
+      force_controller: {pose_feedback.enabled: true, eso.torque_lag: 0.025,
+                         eso.linear.velocity_gain: 90.0, eso.angular.velocity_gain: 90.0,
+                         aismc.delta: 0.1}
   # Stiffer gains than Kanayama's classic (10, 64, 16), the same (40, 400, 40) for the
   # baseline and for the variants' pose feedback (docs/dual-loop.md: the comparison at the
   # defaults, and at these).
@@ -105,6 +117,16 @@ controllers:
              lmpc.laguerre_pole: 0.9457}
       force_controller: {pose_feedback.enabled: true, pose_feedback.k_x: 40.0,
                          pose_feedback.k_y: 400.0, pose_feedback.k_theta: 40.0}
+  - name: lmpc-triggered-pfr-h0.1-lag-tolerant-stiff
+    overrides:
+      shared: {timing.outer_period: 0.1, timing.command_ramp: 0.05}
+      lmpc: {controller: lmpc-triggered, plan_poses: reference, lmpc.prediction_horizon: 40,
+             lmpc.control_horizon: 12, lmpc.dv_max: 0.1, lmpc.domega_max: 0.25,
+             lmpc.laguerre_pole: 0.8944, trigger.kappa: 4.0}
+      force_controller: {pose_feedback.enabled: true, eso.torque_lag: 0.025,
+                         eso.linear.velocity_gain: 90.0, eso.angular.velocity_gain: 90.0,
+                         aismc.delta: 0.1, pose_feedback.k_x: 40.0, pose_feedback.k_y: 400.0,
+                         pose_feedback.k_theta: 40.0}
 families:
   - name: paper
     description: the paper's numerical experiment as config/paper.yaml has it

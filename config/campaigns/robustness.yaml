@@ -74,6 +74,18 @@ controllers:
              lmpc.control_horizon: 24, lmpc.dv_max: 0.05, lmpc.domega_max: 0.125,
              lmpc.laguerre_pole: 0.9457}
       force_controller: {pose_feedback.enabled: true}
+  # pfr-h0.1 over an inner loop tolerant of the drives' lag (docs/dual-loop.md): the ESO
+  # assumes a 25 ms torque lag and has 3x the velocity gain, the surface's fal a 10x wider
+  # linear zone; kappa = 4 keeps the paper's scenario within 98 solves.
+  - name: lmpc-triggered-pfr-h0.1-lag-tolerant
+    overrides:
+      shared: {timing.outer_period: 0.1, timing.command_ramp: 0.05}
+      lmpc: {controller: lmpc-triggered, plan_poses: reference, lmpc.prediction_horizon: 40,
+             lmpc.control_horizon: 12, lmpc.dv_max: 0.1, lmpc.domega_max: 0.25,
+             lmpc.laguerre_pole: 0.8944, trigger.kappa: 4.0}
+      force_controller: {pose_feedback.enabled: true, eso.torque_lag: 0.025,
+                         eso.linear.velocity_gain: 90.0, eso.angular.velocity_gain: 90.0,
+                         aismc.delta: 0.1}
 families:
   - name: model-mismatch
     description: the true robot differs from the controllers' nominal model
