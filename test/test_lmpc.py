@@ -1,14 +1,18 @@
 import dataclasses
+import warnings
 
 import numpy as np
 import pytest
+import yaml
 from problems import frozen_error_model, literal_prediction, straight_window
 
+from wmr_dualloop.core.config import load_experiment_config
 from wmr_dualloop.core.errors import ConfigError
 from wmr_dualloop.core.laguerre import laguerre_basis
 from wmr_dualloop.core.lmpc import LmpcConfig, LmpcController, ReferenceWindow
 from wmr_dualloop.core.mpc import MpcController
 from wmr_dualloop.core.qp import available_solvers
+from wmr_dualloop.core.simulation import ClosedLoop
 
 PERIOD = 0.2   # h [s]
 EULER = dict(linearisation='frozen', discretisation='euler')
@@ -222,3 +226,39 @@ def test_default_model_predicts_the_ramped_robot_step_by_step():
     # Measured: default 0.2 .. 2.6 mm (mrad), Euler 4.9 .. 15 mm over the five steps.
     assert np.all(deviations['default'] < 3e-3), deviations
     assert np.all(deviations['default'] < 0.25 * deviations['euler']), deviations
+
+
+def _right_angle_run(infeasible):
+    """25 s of pfr-h0.1 (config/campaigns/robustness.yaml) through a right-angled corner of
+    0.26 m at 0.56 m/s (at 17.9 s): omega_r = 2.15 rad/s against the bound of 1."""
+    with open('config/campaigns/robustness.yaml') as spec:
+        controllers = {c['name']: c['overrides'] for c in yaml.safe_load(spec)['controllers']}
+    overrides = {section: dict(values) for section, values in
+                 controllers['lmpc-triggered-pfr-h0.1'].items()}
+    overrides['shared'].update({'trajectory.name': 'right_angle',
+                                'trajectory.right_angle.speed': 0.56,
+                                'trajectory.right_angle.corner_radius': 0.26})
+    overrides['lmpc']['lmpc.infeasible'] = infeasible
+    loop = ClosedLoop(load_experiment_config('config/paper.yaml', overrides))
+    return loop, loop.run(25.0)
+
+
+def test_a_relaxed_solve_takes_a_corner_the_bounds_cannot_follow():
+    """``lmpc.infeasible: relax``: where the plain problem is infeasible (the corner's omega_r
+    steps past the bound) the relaxed one gives a plan, projected onto the bounds: no solve
+    fails, every command stays within the velocity and increment bounds, and the excursion
+    at the corner is smaller than with the fallback to the stored plan."""
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore')     # clarabel warns of each infeasible problem
+        failing, fallback = _right_angle_run('fail')
+        relaxing, relaxed = _right_angle_run('relax')
+    assert failing.motion.failures > 0 and failing.motion.relaxed == 0
+    assert relaxing.motion.failures == 0 and relaxing.motion.relaxed > 0
+    lmpc = relaxing.config.motion.lmpc
+    commands = relaxed.outer_command
+    assert np.all(np.abs(commands) <= np.asarray(lmpc.velocity_bounds) + 1e-9)
+    assert np.all(np.abs(np.diff(commands, axis=0)) <= np.asarray(lmpc.increment_bounds) + 1e-9)
+
+    def excursion(trace):
+        return np.hypot(*(trace.state[:, :2] - trace.reference[:, :2]).T)[trace.time > 10].max()
+    assert excursion(relaxed) < 0.75 * excursion(fallback)

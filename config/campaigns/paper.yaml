@@ -76,13 +76,14 @@ controllers:
       force_controller: {pose_feedback.enabled: true}
   # pfr-h0.1 over an inner loop tolerant of the drives' lag (docs/dual-loop.md): the ESO
   # assumes a 25 ms torque lag and has 3x the velocity gain, the surface's fal a 10x wider
-  # linear zone; kappa = 4 keeps the paper's scenario within 98 solves.
+  # linear zone; kappa = 4 keeps the paper's scenario within 98 solves; an infeasible QP (a
+  # corner the bounds cannot follow) is solved again with its bounds relaxed.
   - name: lmpc-triggered-pfr-h0.1-lag-tolerant
     overrides:
       shared: {timing.outer_period: 0.1, timing.command_ramp: 0.05}
       lmpc: {controller: lmpc-triggered, plan_poses: reference, lmpc.prediction_horizon: 40,
              lmpc.control_horizon: 12, lmpc.dv_max: 0.1, lmpc.domega_max: 0.25,
-             lmpc.laguerre_pole: 0.8944, trigger.kappa: 4.0}
+             lmpc.laguerre_pole: 0.8944, trigger.kappa: 4.0, lmpc.infeasible: relax}
       force_controller: {pose_feedback.enabled: true, eso.torque_lag: 0.025,
                          eso.linear.velocity_gain: 90.0, eso.angular.velocity_gain: 90.0,
                          aismc.delta: 0.1}
@@ -122,7 +123,7 @@ controllers:
       shared: {timing.outer_period: 0.1, timing.command_ramp: 0.05}
       lmpc: {controller: lmpc-triggered, plan_poses: reference, lmpc.prediction_horizon: 40,
              lmpc.control_horizon: 12, lmpc.dv_max: 0.1, lmpc.domega_max: 0.25,
-             lmpc.laguerre_pole: 0.8944, trigger.kappa: 4.0}
+             lmpc.laguerre_pole: 0.8944, trigger.kappa: 4.0, lmpc.infeasible: relax}
       force_controller: {pose_feedback.enabled: true, eso.torque_lag: 0.025,
                          eso.linear.velocity_gain: 90.0, eso.angular.velocity_gain: 90.0,
                          aismc.delta: 0.1, pose_feedback.k_x: 40.0, pose_feedback.k_y: 400.0,

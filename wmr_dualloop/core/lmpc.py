@@ -27,6 +27,14 @@ Delta eta~). Both are box constraints on ``[Delta eta~(m); eta~(m)]``, linear in
 constraint matrix is built once and only its bounds change. ``terminal_constraint`` adds
 Theorem 1's ``x(k+N_p) = 0``.
 
+A reference the bounds cannot follow (a corner tighter than ``v_r / omega_max``, whose
+omega_r steps past the bound) can make the problem infeasible: the Laguerre functions span no
+increment sequence that keeps the command within its increment bounds through the step.
+``infeasible: relax`` then solves once more with one slack s >= 0 added to every bound,
+``G mu <= h + s``, at the cost ``J + w s^2`` (w = :data:`RELAX_WEIGHT`): the plan that
+violates the bounds least, which the motion controller projects onto them row by row
+(``method`` ``relaxed``). ``fail`` (default, the paper's) raises :class:`SolverError`.
+
 ``linearisation: frozen`` (default) holds A_h, B_h at the current reference over the horizon,
 as the paper assumes; ``along_horizon`` evaluates them at each predicted reference sample (on
 the paper scenario it converges slower, docs/paper.md).
@@ -49,10 +57,15 @@ from typing import NamedTuple, Optional
 
 import numpy as np
 
+from .errors import SolverError
 from .laguerre import laguerre_basis
 from .qp import QpSolver
 from .trajectories import wrap_angle
 from .validation import Validated, check_int, spec
+
+# The relaxed solve's weight on the slack's square: a bound violated by 0.01 m/s (or rad/s)
+# costs 100, beyond any tracking cost of a feasible plan (the paper's scenario: J < 3).
+RELAX_WEIGHT = 1e6
 
 
 @dataclasses.dataclass(frozen=True)
@@ -90,6 +103,11 @@ class LmpcConfig(Validated):
     solver: str = spec('qpsolvers backend', 'clarabel', kind=str)
     unconstrained_shortcut: bool = spec('skip the backend when the unconstrained optimum is '
                                         'feasible', True, kind=bool)
+    infeasible: str = spec('when a solve fails (the bounds admit no plan): fail (the motion '
+                           'controller falls back to the stored plan or the previous command), '
+                           'or relax (solve again with every bound widened by one least slack, '
+                           'the plan then projected onto the bounds)', 'fail',
+                           choices=('fail', 'relax'))
 
     def __post_init__(self):
         super().__post_init__()
@@ -192,11 +210,27 @@ class PredictiveController:
         self._eta_max = np.tile(config.velocity_bounds, (steps, 1))
         self._d_max = np.tile(config.increment_bounds, (steps, 1))
         self.solver = QpSolver(config.solver, config.unconstrained_shortcut)
+        # Its own backend instance: the relaxed problem has one variable more, which a warm
+        # start from the plain one's solution would not fit.
+        self._relaxed_solver = QpSolver(config.solver, shortcut=False)
 
     @property
     def variables(self):
         """Number of decision variables (2 N)."""
         return self._n
+
+    def _relaxed(self, hessian, gradient, bounds, a, b):
+        """The solve of ``infeasible: relax`` (module docstring): ``[mu; s]`` with the slack
+        ``s >= 0`` on every bound; the result's ``x`` is mu alone."""
+        n = self._n
+        p = np.zeros((n + 1, n + 1))
+        p[:n, :n], p[n, n] = hessian, RELAX_WEIGHT
+        g = np.zeros((len(self._g) + 1, n + 1))
+        g[:-1, :n], g[:, n] = self._g, -1.0
+        a = None if a is None else np.hstack([a, np.zeros((len(a), 1))])
+        result = self._relaxed_solver.solve(p, np.append(gradient, 0.0), g,
+                                            np.append(bounds, 0.0), a, b)
+        return result._replace(x=result.x[:n], method='relaxed')
 
     def prediction(self, error, known_input, window: ReferenceWindow):
         """Return ``(P, F)``: ``q~(k+m) = F[m] + P[m] @ mu`` for m = 1 .. N_p.
@@ -292,8 +326,13 @@ class PredictiveController:
             a = np.vstack([p[-1], self._lc_basis[-1]])
             b = -np.concatenate([free[-1], previous_feedback])
         # J = mu^T H mu + 2 g^T mu has the minimiser of 1/2 mu^T H mu + g^T mu.
-        result = self.solver.solve(hessian, gradient, self._g,
-                                   self._bound_vector(previous_feedback, window), a, b)
+        bounds = self._bound_vector(previous_feedback, window)
+        try:
+            result = self.solver.solve(hessian, gradient, self._g, bounds, a, b)
+        except SolverError:
+            if cfg.infeasible != 'relax':
+                raise
+            result = self._relaxed(hessian, gradient, bounds, a, b)
         mu = result.x
         predicted = np.empty((len(free) + 1, 3))
         predicted[0] = error

@@ -19,9 +19,11 @@ inner-loop rate: :func:`check_period` refuses a ``timing.outer_period`` other th
 ``kanayama.period`` (0: the inner period) rather than run it at the LMPC's 5 Hz.
 When a solve fails (infeasible problem or backend error) the stored plan is shifted on if one
 is left, else the previous command is held, brought within the velocity bounds by at most one
-increment (``fallback``, counted in ``failures``). A solve that takes longer than
-``solve_budget`` is too late for its period: the stored plan covers the step and the new one
-takes over from the next (``overrun``, counted).
+increment (``fallback``, counted in ``failures``); with ``lmpc.infeasible: relax`` an
+infeasible problem is solved again with its bounds relaxed (:mod:`.lmpc`) and the whole plan
+is projected onto them, from the previous command (counted in ``relaxed``). A solve that
+takes longer than ``solve_budget`` is too late for its period: the stored plan covers the
+step and the new one takes over from the next (``overrun``, counted).
 
 Only the rows of a plan that carry the constraints are ever used or handed on: the first
 ``min(N_c, constrained_steps)`` (:attr:`MotionController.usable_rows`), within the velocity
@@ -181,14 +183,22 @@ class MotionController:
         (:func:`.pose_feedback.predict_poses`), so the pose feedback holds the robot to the
         plan; ``reference``, the reference's pose at each row, so it holds the robot to the
         reference, the rows its feed-forward."""
-        usable = self.usable_rows
+        # A relaxed plan (``lmpc.infeasible: relax``) is outside the bounds by its slack: all
+        # of it is projected, from the command before it, and followed as projected.
+        relaxed = plan.method == 'relaxed'
+        self.relaxed += relaxed
+        first = 0 if relaxed else self.usable_rows
         # Floats: the projection is a recursion over up to N_p rows at every solve.
         bounds, step = self._bounds().tolist(), list(self.config.lmpc.increment_bounds)
-        rows = plan.commands.tolist()
-        for j in range(usable, len(rows)):
+        rows = [self.previous_command.tolist()] + plan.commands.tolist()
+        for j in range(first + 1, len(rows)):
             rows[j] = [min(max(last + min(max(row - last, -s), s), -b), b)
                        for row, last, s, b in zip(rows[j], rows[j - 1], step, bounds)]
-        sequence = np.array(rows)
+        sequence = np.array(rows[1:])
+        if relaxed:
+            feedback = window.velocity[1:-1] - sequence
+            plan = plan._replace(commands=sequence, feedback=feedback, increments=np.diff(
+                feedback, axis=0, prepend=(window.velocity[0] - self.previous_command)[None]))
         if self.config.plan_poses == 'reference':
             count = len(sequence)
             poses = np.column_stack([window.position[1:count + 1], window.theta[1:count + 1]])
@@ -222,6 +232,7 @@ class MotionController:
         self.solves = 0
         self.failures = 0
         self.overruns = 0
+        self.relaxed = 0     # solves whose plan relaxed the bounds (lmpc.infeasible: relax)
 
     def restart(self, previous_command):
         """Forget the stored plan; ``previous_command`` is eta_c(k-1) (the robot at rest:
