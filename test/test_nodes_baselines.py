@@ -13,12 +13,13 @@ pytestmark = pytest.mark.ros
 NODES = ('lmpc', 'force_controller', 'plant_sim')
 
 
-def run_both(duration, shared=None, lmpc=None, force=None):
+def run_both(duration, shared=None, lmpc=None, force=None, plant=None):
     """The lockstep graph and the headless loop of the same parameters: their traces."""
     shared = shared or {}
     extra = {name: dict(shared) for name in NODES}
     extra['lmpc'].update(lmpc or {})
     extra['force_controller'].update(force or {})
+    extra['plant_sim'].update(plant or {})
     extra['plant_sim']['duration'] = duration
     graph = InProcessGraph(extra=extra)
     try:
@@ -26,7 +27,8 @@ def run_both(duration, shared=None, lmpc=None, force=None):
         trace = graph.observer.builder().trace()
     finally:
         graph.close()
-    sections = {'shared': shared, 'lmpc': lmpc or {}, 'force_controller': force or {}}
+    sections = {'shared': shared, 'lmpc': lmpc or {}, 'force_controller': force or {},
+                'plant_sim': plant or {}}
     headless = run_experiment(load_experiment_config(CONFIG, sections), duration)
     return trace, headless
 

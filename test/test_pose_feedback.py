@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import yaml
 
-from wmr_dualloop.core.config import load_experiment_config, replaced
+from wmr_dualloop.core.config import flatten, load_experiment_config, replaced
 from wmr_dualloop.core.force_controller import ForceController
 from wmr_dualloop.core.metrics import compute_metrics
 from wmr_dualloop.core.pose_feedback import NominalPose, PoseFeedbackConfig, predict_poses
@@ -160,12 +160,18 @@ def test_reference_poses_are_the_reference_at_each_row_and_hold_the_robot_to_it(
     assert reference['solves'] <= 98          # the paper's count
 
 
-def _spec_controller(name, lag):
-    """The paper's scenario under ``name`` of config/campaigns/robustness.yaml (the shipped
-    variant, not a copy of it), the plant's torques lagging by ``lag`` seconds unmodelled."""
+def _spec_overrides(name):
+    """The overrides of controller ``name`` of config/campaigns/robustness.yaml (the shipped
+    variant, not a copy of it), flattened per section."""
     with open('config/campaigns/robustness.yaml') as spec:
         controllers = {c['name']: c['overrides'] for c in yaml.safe_load(spec)['controllers']}
-    overrides = {**controllers[name], 'plant_sim': {'plant.torque_lag': lag}}
+    return {section: flatten(values) for section, values in controllers[name].items()}
+
+
+def _spec_controller(name, lag):
+    """The paper's scenario under ``name`` (:func:`_spec_overrides`), the plant's torques
+    lagging by ``lag`` seconds unmodelled."""
+    overrides = {**_spec_overrides(name), 'plant_sim': {'plant.torque_lag': lag}}
     return load_experiment_config('config/paper.yaml', overrides)
 
 
@@ -184,3 +190,31 @@ def test_the_lag_tolerant_variant_tracks_under_drive_lag_where_the_paper_loop_cy
             _spec_controller('lmpc-triggered-pfr-h0.1', lag), 30.0))
         assert paper_inner['rms_position_error_m'] > 5e-3
         assert paper_inner['solves'] > 250
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_the_graph_runs_the_lag_tolerant_variant_as_headless_through_a_relaxed_corner():
+    """The lag-tolerant variant's parameters over the real nodes in lockstep, on a right-angled
+    road whose corner (at 3.6 s) makes the QP infeasible, with a 20 ms unmodelled drive lag:
+    the same run as headless, relaxed solves included."""
+    from test_nodes_baselines import run_both
+    variant = _spec_overrides('lmpc-triggered-pfr-h0.1-lag-tolerant')
+    shared = {**variant['shared'], 'trajectory.name': 'right_angle',
+              'trajectory.right_angle.leg_length': 2.0, 'trajectory.right_angle.speed': 0.56,
+              'trajectory.right_angle.corner_radius': 0.26}
+    plant = {'plant.torque_lag': 0.02}
+    trace, headless = run_both(6.0, shared=shared, lmpc=variant['lmpc'],
+                               force=variant['force_controller'], plant=plant)
+    # Not to 1e-9 as the other variants: near the corner the bounds are active and the
+    # backend's interior-point solves carry the last-bit differences of the graph's inputs
+    # (the heading through the odometry's quaternion) into the commands at ~1e-7 (measured:
+    # commands 3e-8, torques 2e-7 N m, positions 2e-9 m). The issue's bound is 1e-6 m.
+    np.testing.assert_array_equal(trace.solved, headless.solved)
+    np.testing.assert_allclose(trace.outer_command, headless.outer_command, atol=1e-5)
+    np.testing.assert_allclose(trace.torques, headless.torques, atol=1e-5)
+    np.testing.assert_allclose(trace.state[:, :2], headless.state[:, :2], atol=1e-6)
+    loop = ClosedLoop(load_experiment_config('config/paper.yaml', {
+        **variant, 'shared': shared, 'plant_sim': plant}))
+    loop.run(6.0)
+    assert loop.motion.relaxed > 0 and loop.motion.failures == 0
