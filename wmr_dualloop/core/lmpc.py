@@ -32,8 +32,9 @@ omega_r steps past the bound) can make the problem infeasible: the Laguerre func
 increment sequence that keeps the command within its increment bounds through the step.
 ``infeasible: relax`` then solves once more with one slack s >= 0 added to every bound,
 ``G mu <= h + s``, at the cost ``J + w s^2`` (w = :data:`RELAX_WEIGHT`): the plan that
-violates the bounds least, which the motion controller projects onto them row by row
-(``method`` ``relaxed``). ``fail`` (default, the paper's) raises :class:`SolverError`.
+violates the bounds least, projected onto them row by row from the previous command
+(:func:`onto_bounds`; ``method`` ``relaxed``). ``fail`` (default, the paper's) raises
+:class:`SolverError`.
 
 ``linearisation: frozen`` (default) holds A_h, B_h at the current reference over the horizon,
 as the paper assumes; ``along_horizon`` evaluates them at each predicted reference sample (on
@@ -147,6 +148,37 @@ class ReferenceWindow(NamedTuple):
     def omega(self):
         """omega_r samples."""
         return self.velocity[:, 1]
+
+
+def command_bounds(config: LmpcConfig, reference_velocity):
+    """``(lo, hi)`` (n, 2) of the commands and ``(d_lo, d_hi)`` (n, 2) of their increments
+    that ``config``'s bounds allow, for the reference velocities at ``k-1 .. k+n-1``: the
+    bounds themselves (``constraint_on: command``), or the feedback's bounds about the
+    reference (``feedback``: eta_c = eta_r - eta~)."""
+    eta_max, d_max = config.velocity_bounds, config.increment_bounds
+    reference_velocity = np.asarray(reference_velocity, float)
+    if config.constraint_on == 'feedback':
+        now = reference_velocity[1:]
+        change = np.diff(reference_velocity, axis=0)
+        return now - eta_max, now + eta_max, change - d_max, change + d_max
+    n = len(reference_velocity) - 1
+    return (np.tile(-eta_max, (n, 1)), np.tile(eta_max, (n, 1)),
+            np.tile(-d_max, (n, 1)), np.tile(d_max, (n, 1)))
+
+
+def onto_bounds(commands, previous, lo, hi, d_lo, d_hi):
+    """``commands`` (n, 2) moved onto the bounds row by row: each within the increment bounds
+    ``[d_lo, d_hi]`` of the row before (``previous`` before the first), then within the
+    velocity bounds ``[lo, hi]`` (all (n, 2)); rows already within them are kept as they are.
+    In floats: it runs at every solve, over up to N_p rows."""
+    before = [float(previous[0]), float(previous[1])]
+    rows = []
+    columns = (np.asarray(b, float).tolist() for b in (commands, lo, hi, d_lo, d_hi))
+    for row, low, high, step_lo, step_hi in zip(*columns):
+        before = [min(max(min(max(r, b + dl), b + dh), l_), h_) for r, b, dl, dh, l_, h_ in
+                  zip(row, before, step_lo, step_hi, low, high)]
+        rows.append(before)
+    return np.array(rows, dtype=float).reshape(-1, 2)
 
 
 class Plan(NamedTuple):
@@ -338,6 +370,12 @@ class PredictiveController:
         predicted[0] = error
         predicted[1:] = free + p @ mu
         feedback = previous_feedback + self._lc_basis @ mu
+        if result.method == 'relaxed':
+            # Outside the bounds by the slack: the commands projected onto them.
+            reference = window.velocity[:-1]
+            commands = onto_bounds(reference[1:] - feedback, reference[0] - previous_feedback,
+                                   *command_bounds(cfg, reference))
+            feedback = reference[1:] - commands
         increments = np.diff(feedback, axis=0, prepend=previous_feedback[None])
         cost = float(mu @ hessian @ mu + 2.0 * gradient @ mu + constant)
         commands = window.velocity[1:-1] - feedback

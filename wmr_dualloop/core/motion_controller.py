@@ -20,8 +20,8 @@ inner-loop rate: :func:`check_period` refuses a ``timing.outer_period`` other th
 When a solve fails (infeasible problem or backend error) the stored plan is shifted on if one
 is left, else the previous command is held, brought within the velocity bounds by at most one
 increment (``fallback``, counted in ``failures``); with ``lmpc.infeasible: relax`` an
-infeasible problem is solved again with its bounds relaxed (:mod:`.lmpc`) and the whole plan
-is projected onto them, from the previous command (counted in ``relaxed``). A solve that
+infeasible problem is solved again with its bounds relaxed and its plan projected onto them
+(:mod:`.lmpc`; counted in ``relaxed``). A solve that
 takes longer than ``solve_budget`` is too late for its period: the stored plan covers the
 step and the new one takes over from the next (``overrun``, counted).
 
@@ -45,7 +45,7 @@ import numpy as np
 
 from .errors import ConfigError, SolverError
 from .kanayama import KanayamaConfig, KanayamaLaw
-from .lmpc import LmpcConfig, LmpcController, Plan, ReferenceWindow
+from .lmpc import LmpcConfig, LmpcController, Plan, ReferenceWindow, onto_bounds
 from .mpc import MpcController
 from .nmpc import NmpcConfig, NmpcController
 from .pose_feedback import predict_poses
@@ -183,22 +183,13 @@ class MotionController:
         (:func:`.pose_feedback.predict_poses`), so the pose feedback holds the robot to the
         plan; ``reference``, the reference's pose at each row, so it holds the robot to the
         reference, the rows its feed-forward."""
-        # A relaxed plan (``lmpc.infeasible: relax``) is outside the bounds by its slack: all
-        # of it is projected, from the command before it, and followed as projected.
-        relaxed = plan.method == 'relaxed'
-        self.relaxed += relaxed
-        first = 0 if relaxed else self.usable_rows
-        # Floats: the projection is a recursion over up to N_p rows at every solve.
-        bounds, step = self._bounds().tolist(), list(self.config.lmpc.increment_bounds)
-        rows = [self.previous_command.tolist()] + plan.commands.tolist()
-        for j in range(first + 1, len(rows)):
-            rows[j] = [min(max(last + min(max(row - last, -s), s), -b), b)
-                       for row, last, s, b in zip(rows[j], rows[j - 1], step, bounds)]
-        sequence = np.array(rows[1:])
-        if relaxed:
-            feedback = window.velocity[1:-1] - sequence
-            plan = plan._replace(commands=sequence, feedback=feedback, increments=np.diff(
-                feedback, axis=0, prepend=(window.velocity[0] - self.previous_command)[None]))
+        usable = self.usable_rows
+        commands, lmpc = plan.commands, self.config.lmpc
+        tail = len(commands) - usable
+        bounds, step = lmpc.velocity_bounds, lmpc.increment_bounds
+        sequence = np.vstack([commands[:usable], onto_bounds(
+            commands[usable:], commands[usable - 1], [-bounds] * tail, [bounds] * tail,
+            [-step] * tail, [step] * tail)])
         if self.config.plan_poses == 'reference':
             count = len(sequence)
             poses = np.column_stack([window.position[1:count + 1], window.theta[1:count + 1]])
@@ -305,6 +296,7 @@ class MotionController:
                 reason = FALLBACK
             else:
                 self.solves += 1
+                self.relaxed += plan.method == 'relaxed'
                 solved = True
                 plan = self._handed_on(plan, pose, window)
                 stored_left = self.plan is not None and steps < self.usable_rows

@@ -48,7 +48,7 @@ import time
 import numpy as np
 
 from .errors import ConfigError, SolverError
-from .lmpc import LmpcConfig, Plan, ReferenceWindow
+from .lmpc import LmpcConfig, Plan, ReferenceWindow, command_bounds, onto_bounds
 from .trajectories import wrap_angle
 from .validation import Validated, spec
 
@@ -78,18 +78,6 @@ def _import_casadi():
         raise ConfigError('controller=nmpc needs CasADi: pip install '
                           '\'wmr_dualloop[nmpc]\'') from None
     return casadi
-
-
-def _onto_bounds(commands, previous, lo, hi, d_lo, d_hi):
-    """``commands`` (N_p, 2) moved onto the bounds row by row: each within the increment
-    bounds ``[d_lo, d_hi]`` of the row before (``previous`` before the first), then within the
-    velocity bounds ``[lo, hi]``."""
-    projected = np.empty_like(commands)
-    before = previous
-    for m, row in enumerate(commands):
-        projected[m] = before = np.clip(np.clip(row, before + d_lo[m], before + d_hi[m]),
-                                        lo[m], hi[m])
-    return projected
 
 
 class NmpcController:
@@ -213,19 +201,6 @@ class NmpcController:
                 'max_iter': nmpc.max_iterations, 'tol_pr': nmpc.tolerance,
                 'tol_du': nmpc.tolerance, 'error_on_fail': False}
 
-    def _bounds(self, reference_velocity):
-        """``(lo, hi)`` (N_p, 2) of the commands and ``(d_lo, d_hi)`` (N_p, 2) of their
-        increments, for the reference velocities at ``k-1 .. k+N_p-1``."""
-        cfg = self.config
-        eta_max, d_max = cfg.velocity_bounds, cfg.increment_bounds
-        if cfg.constraint_on == 'feedback':
-            now = reference_velocity[1:]
-            change = np.diff(reference_velocity, axis=0)
-            return now - eta_max, now + eta_max, change - d_max, change + d_max
-        n = self._horizon
-        return (np.tile(-eta_max, (n, 1)), np.tile(eta_max, (n, 1)),
-                np.tile(-d_max, (n, 1)), np.tile(d_max, (n, 1)))
-
     def solve(self, error, previous_feedback, window: ReferenceWindow):
         """Solve at step k for ``error`` q~(k) and ``previous_feedback`` eta~(k-1); the
         :class:`.lmpc.Plan` (``coefficients``: the NLP's solution, poses then commands).
@@ -244,12 +219,12 @@ class NmpcController:
         start[2] = reference[0, 2] - wrap_angle(error[2])
         parameters = np.concatenate([start, previous, reference[1:].reshape(-1),
                                      velocity[:n + 1].reshape(-1)])
-        lo, hi, d_lo, d_hi = self._bounds(velocity[:n + 1])
+        lo, hi, d_lo, d_hi = command_bounds(self.config, velocity[:n + 1])
         if self._previous is None:
             # Within the increment bounds from the previous command too: from a feasible
             # point the SQP's line search does not stall (a robot reversing at 0.5 m/s did).
-            commands = _onto_bounds(np.clip(velocity[1:n + 1], lo, hi), previous, lo, hi,
-                                    d_lo, d_hi)
+            commands = onto_bounds(np.clip(velocity[1:n + 1], lo, hi), previous, lo, hi,
+                                   d_lo, d_hi)
             poses = self.predict_poses(start, previous, commands)
             guess = {'x0': np.concatenate([poses.reshape(-1), commands.reshape(-1)])}
         else:
@@ -294,7 +269,7 @@ class NmpcController:
     def _project(commands, previous, lo, hi, d_lo, d_hi):
         """``commands`` moved onto the bounds row by row; SolverError if any row is further
         than :data:`BOUND_TOLERANCE` from them."""
-        projected = _onto_bounds(commands, previous, lo, hi, d_lo, d_hi)
+        projected = onto_bounds(commands, previous, lo, hi, d_lo, d_hi)
         off = np.max(np.abs(projected - commands), axis=1)
         far = np.nonzero(off > BOUND_TOLERANCE)[0]
         if far.size:
