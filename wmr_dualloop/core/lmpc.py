@@ -245,6 +245,9 @@ class PredictiveController:
         # Its own backend instance: the relaxed problem has one variable more, which a warm
         # start from the plain one's solution would not fit.
         self._relaxed_solver = QpSolver(config.solver, shortcut=False)
+        # [G, -1; 0, -1]: every bound widened by the slack s, and s >= 0.
+        self._g_relaxed = np.zeros((len(self._g) + 1, self._n + 1))
+        self._g_relaxed[:-1, :-1], self._g_relaxed[:, -1] = self._g, -1.0
 
     @property
     def variables(self):
@@ -257,10 +260,8 @@ class PredictiveController:
         n = self._n
         p = np.zeros((n + 1, n + 1))
         p[:n, :n], p[n, n] = hessian, RELAX_WEIGHT
-        g = np.zeros((len(self._g) + 1, n + 1))
-        g[:-1, :n], g[:, n] = self._g, -1.0
         a = None if a is None else np.hstack([a, np.zeros((len(a), 1))])
-        result = self._relaxed_solver.solve(p, np.append(gradient, 0.0), g,
+        result = self._relaxed_solver.solve(p, np.append(gradient, 0.0), self._g_relaxed,
                                             np.append(bounds, 0.0), a, b)
         return result._replace(x=result.x[:n], method='relaxed')
 
