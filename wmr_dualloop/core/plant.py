@@ -96,9 +96,10 @@ class ModelConfig(Validated):
     half_track: float = spec('half the distance between the wheels R [m]', 0.4,
                              lo=0.0, lo_open=True, hi=10.0)
 
-    @property
+    @functools.cached_property
     def input_gains(self):
-        """``(b_v, b_omega) = (1/(m r), R/(J r))``: acceleration per unit of tau_l +/- tau_r."""
+        """``(b_v, b_omega) = (1/(m r), R/(J r))``: acceleration per unit of tau_l +/- tau_r
+        (computed once per model: the plant asks for the nominal's every inner period)."""
         return (1.0 / (self.mass * self.wheel_radius),
                 self.half_track / (self.inertia * self.wheel_radius))
 
@@ -266,7 +267,6 @@ class Plant:
         self.state = np.array(state, dtype=float).reshape(5)
         self.time = float(time)
         self._block = None
-        self._nominal = None   # the model lumped_disturbance was last asked about
         self.motor_torques = np.zeros(2)
         self.command = np.zeros(2)
         payload = self.config.payload
@@ -432,10 +432,8 @@ class Plant:
         # Floats, channel by channel: this runs every inner period.
         (c_l, c_r), (m_l, m_r) = self.command.tolist(), self.motor_torques.tolist()
         commanded, motor = (c_l + c_r, c_l - c_r), (m_l + m_r, m_l - m_r)
-        if nominal is not self._nominal:
-            self._nominal, self._nominal_gains = nominal, nominal.input_gains
         (d_v, d_w), (b_v, b_w), (n_v, n_w) = (self._end_disturbance.tolist(), self._gains,
-                                              self._nominal_gains)
+                                              nominal.input_gains)
         (c_v, c_w), (m_v, m_w), (e_v, e_w) = commanded, motor, self._end_extra
         lumped = np.array([d_v + (b_v - n_v) * c_v + b_v * (m_v - c_v) + e_v,
                            d_w + (b_w - n_w) * c_w + b_w * (m_w - c_w) + e_w])
