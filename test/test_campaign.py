@@ -65,7 +65,7 @@ def test_a_seed_draws_the_same_parameters_for_every_controller_and_the_keys_are_
 
 
 @pytest.mark.parametrize('name', ['paper', pytest.param('robustness', marks=pytest.mark.slow),
-                                  'smoke'])
+                                  'smoke', 'corners'])
 def test_the_shipped_campaigns_load_and_robustness_has_20_seeds_per_cell(name):
     campaign = load_campaign(os.path.join(CAMPAIGNS, f'{name}.yaml'))
     cells = {}
@@ -74,6 +74,22 @@ def test_the_shipped_campaigns_load_and_robustness_has_20_seeds_per_cell(name):
     assert len(cells) == len(campaign.families) * len(campaign.controllers)
     if name == 'robustness':
         assert min(cells.values()) >= 20 and len(campaign.families) >= 5
+
+
+@pytest.mark.slow
+def test_the_corners_campaign_runs_the_robustness_campaigns_runs_of_the_same_controllers():
+    """corners.yaml measures the corner variant one change at a time on the road families of
+    robustness.yaml: its NMPC, lag-tolerant and corner-variant runs are robustness.yaml's
+    own, key for key (docs/dual-loop.md compares the two campaigns' cells)."""
+    corners = load_campaign(os.path.join(CAMPAIGNS, 'corners.yaml'))
+    robustness = {(r.family, r.controller, r.seed): r.key
+                  for r in load_campaign(os.path.join(CAMPAIGNS, 'robustness.yaml')).runs}
+    names = {'nmpc': 'nmpc', 'pfr-h0.1-lag-tolerant': 'lmpc-triggered-pfr-h0.1-lag-tolerant',
+             'pff-h0.1-lag-tolerant': 'lmpc-triggered-pff-h0.1-lag-tolerant'}
+    shared = [r for r in corners.runs if r.controller in names]
+    assert len(shared) == 3 * 2 * 20
+    for run in shared:
+        assert run.key == robustness[(run.family, names[run.controller], run.seed)]
 
 
 def test_an_unknown_parameter_fails_at_load_with_the_loaders_message(tmp_path):

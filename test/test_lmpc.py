@@ -7,7 +7,7 @@ import yaml
 from problems import frozen_error_model, literal_prediction, straight_window
 
 from wmr_dualloop.core.config import load_experiment_config
-from wmr_dualloop.core.errors import ConfigError
+from wmr_dualloop.core.errors import ConfigError, SolverError
 from wmr_dualloop.core.laguerre import laguerre_basis
 from wmr_dualloop.core.lmpc import LmpcConfig, LmpcController, ReferenceWindow
 from wmr_dualloop.core.mpc import MpcController
@@ -262,3 +262,72 @@ def test_a_relaxed_solve_takes_a_corner_the_bounds_cannot_follow():
     def excursion(trace):
         return np.hypot(*(trace.state[:, :2] - trace.reference[:, :2]).T)[trace.time > 10].max()
     assert excursion(relaxed) < 0.75 * excursion(fallback)
+
+
+def _corner_window(horizon, period, step_at, omega=0.69, speed=0.46):
+    """The reference along a straight line into a circle: omega_r steps from 0 to ``omega``
+    at row ``step_at`` of the window (rows k-1 .. k+N_p)."""
+    n = horizon + 2
+    w = np.where(np.arange(n) >= step_at, omega, 0.0)
+    v = np.full(n, speed)
+    theta = np.concatenate([[0.0], np.cumsum(w[:-1] * period)])
+    step = np.column_stack([np.cos(theta[:-1]), np.sin(theta[:-1])]) * (v[:-1, None] * period)
+    position = np.vstack([[0.0, 0.0], np.cumsum(step, axis=0)])
+    return ReferenceWindow(theta, np.column_stack([v, w]), position)
+
+
+H01 = dict(prediction_horizon=40, control_horizon=12, dv_max=0.1, domega_max=0.25,
+           laguerre_pole=0.8944)
+
+
+def test_command_increments_plan_a_corner_whose_step_the_papers_increments_cannot_follow():
+    """On the robot's path into a corner (omega_r steps by 0.69 rad/s, 9 steps ahead, the
+    bound 0.25 per step) the paper's problem is infeasible: the Laguerre functions of eta~
+    make no such step while the command's other increments stay bounded. With the command's
+    increments spanned, holding the command is always feasible, and the plan turns into the
+    corner ahead of it, every row within the bounds."""
+    window = _corner_window(40, 0.1, step_at=10)
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore')
+        with pytest.raises(SolverError):
+            LmpcController(LmpcConfig(**H01), 0.1, 0.05).solve(np.zeros(3), np.zeros(2), window)
+    config = LmpcConfig(**H01, increments_of='command')
+    plan = LmpcController(config, 0.1, 0.05).solve(np.zeros(3), np.zeros(2), window)
+    rows = plan.commands[:config.constrained_steps]
+    assert np.all(np.abs(rows) <= config.velocity_bounds + 1e-9)
+    increments = np.diff(np.vstack([[0.46, 0.0], rows]), axis=0)
+    assert np.all(np.abs(increments) <= config.increment_bounds + 1e-9)
+    # Turning before omega_r does (row 8 is the step before the corner's), near it 3 rows on.
+    assert 0.1 < rows[8, 1] < 0.69 and abs(rows[11, 1] - 0.69) < 0.1
+    assert np.abs(plan.predicted_errors[:, :2]).max() < 0.01
+
+
+@pytest.mark.parametrize('terminal', [False, True])
+@pytest.mark.parametrize('bounds', ['loose', 'active'])
+def test_command_increments_are_the_papers_problem_where_the_references_increments_lie_in_basis(
+        terminal, bounds):
+    """A reference whose increments are a combination of the Laguerre functions: the two
+    parameterisations are the same problem under mu = mu_r + nu (module docstring), so they
+    give the same plan, with the bounds inactive or active, with or without Theorem 1's
+    terminal constraint."""
+    horizon, period = 40, 0.1
+    limits = LOOSE if bounds == 'loose' else dict(v_max=0.8, omega_max=0.5, dv_max=0.1,
+                                                  domega_max=0.03)
+    common = dict(H01, **limits, terminal_constraint=terminal)
+    basis = laguerre_basis(0.8944, 8, horizon)
+    rng = np.random.default_rng(3)
+    increments = basis @ (0.02 * rng.standard_normal((8, 2)))       # Delta eta_r(k .. k+N_p-1)
+    velocity = np.vstack([[0.4, 0.1], [0.4, 0.1] + np.cumsum(increments, axis=0)])
+    velocity = np.vstack([velocity, velocity[-1]])
+    theta = np.concatenate([[0.3], 0.3 + np.cumsum(velocity[:-1, 1] * period)])
+    window = ReferenceWindow(theta, velocity, np.zeros((horizon + 2, 2)))
+    error, previous = np.array([0.02, -0.01, 0.03]), np.array([0.01, -0.02])
+    plans = [LmpcController(LmpcConfig(**common, increments_of=kind), period, 0.05).solve(
+        error, previous, window) for kind in ('feedback', 'command')]
+    if bounds == 'active':
+        assert plans[0].method != 'unconstrained'
+    tolerance = 1e-9 if bounds == 'loose' and not terminal else 1e-5   # the backend's
+    np.testing.assert_allclose(plans[1].commands, plans[0].commands, atol=tolerance)
+    np.testing.assert_allclose(plans[1].predicted_errors, plans[0].predicted_errors,
+                               atol=tolerance)
+    assert plans[1].cost == pytest.approx(plans[0].cost, rel=1e-6, abs=1e-9)

@@ -2,6 +2,7 @@
 the correction toward them, and what it does to the paper's scenario."""
 
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -160,6 +161,45 @@ def test_reference_poses_are_the_reference_at_each_row_and_hold_the_robot_to_it(
     assert reference['solves'] <= 98          # the paper's count
 
 
+def _plan_poses(config, t, offset):
+    """The poses handed on by a first step at ``t`` from the reference's pose + ``offset``,
+    with the reference's poses and the step's plan."""
+    from wmr_dualloop.core.motion_controller import MotionController
+    from wmr_dualloop.core.trajectories import make_trajectory
+    trajectory = make_trajectory(config.trajectory)
+    motion = MotionController(config.motion, trajectory, config.model.half_track, 0.2, 0.1)
+    ref = trajectory.sample(t + 0.2 * np.arange(config.motion.lmpc.prediction_horizon))
+    reference = np.column_stack([ref.x, ref.y, ref.theta])
+    output = motion.step(t, reference[0] + offset)
+    _, _, poses = motion.planned_sequence(output)
+    return poses, reference, output.plan
+
+
+def test_predicted_poses_are_the_reference_less_the_plans_predicted_errors():
+    """``plan_poses: predicted``: row j's pose is q_r(k+j) - q~*(k+j|k), the first the
+    measured pose itself; ``feasible`` hands on the reference's poses while the reference
+    stays within the velocity bounds over the plan, and the predicted ones once a corner
+    tighter than v_r / omega_max (omega_r = 2.15 rad/s, the bound 1) is in it."""
+    offset = np.array([0.01, -0.02, 0.05])
+    config = replaced(replaced(FEEDBACK, 'motion', plan_poses='predicted'), 'motion.lmpc',
+                      increments_of='command')
+    poses, reference, plan = _plan_poses(config, 3.0, offset)
+    np.testing.assert_allclose(poses, reference - plan.predicted_errors[:len(poses)],
+                               atol=1e-12)
+    np.testing.assert_allclose(poses[0], reference[0] + offset, atol=1e-12)
+    road = replaced(replaced(config, 'motion', plan_poses='feasible'), 'trajectory',
+                    name='right_angle')
+    road = replaced(road, 'trajectory.right_angle', leg_length=10.0, speed=0.56,
+                    corner_radius=0.26)
+    # The corner starts at 10 m / 0.56 m/s = 17.9 s: not in the 4 s plan at 10 s, in it at 16.
+    before, reference, _ = _plan_poses(road, 10.0, offset)
+    np.testing.assert_allclose(before, reference, atol=1e-12)
+    into, reference, plan = _plan_poses(road, 16.0, offset)
+    np.testing.assert_allclose(into, reference - plan.predicted_errors[:len(into)],
+                               atol=1e-12)
+    assert np.abs(into - reference).max() > 1e-3
+
+
 def _spec_overrides(name):
     """The overrides of controller ``name`` of config/campaigns/robustness.yaml (the shipped
     variant, not a copy of it), flattened per section."""
@@ -192,14 +232,48 @@ def test_the_lag_tolerant_variant_tracks_under_drive_lag_where_the_paper_loop_cy
         assert paper_inner['solves'] > 250
 
 
+def _road(name, speed, radius, duration):
+    """``name``'s metrics on a right-angled road of 10 m legs."""
+    overrides = _spec_overrides(name)
+    overrides['shared'] = {**overrides['shared'], 'trajectory.name': 'right_angle',
+                           'trajectory.right_angle.leg_length': 10.0,
+                           'trajectory.right_angle.speed': speed,
+                           'trajectory.right_angle.corner_radius': radius}
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore')     # clarabel warns of the infeasible problems
+        return compute_metrics(run_experiment(
+            load_experiment_config('config/paper.yaml', overrides), duration))
+
+
+def test_the_corner_variant_follows_corners_the_reference_variant_fights():
+    """``lmpc-triggered-pff-h0.1-lag-tolerant`` against the same loop with the paper's
+    increments and the reference's poses: through a corner the bounds can follow (0.45 m/s
+    round 0.66 m, at 22 s) it stays within 1.5 mm RMS over 10-30 s where the other leaves
+    more than twice as much (measured 0.72 against 3.15 mm); through one they cannot (0.76
+    m/s round 0.33 m, omega_r = 2.3 rad/s) its largest error stays below half the campaign's
+    failure bound of 0.5 m, which the other exceeds (measured 0.16 against 0.57 m)."""
+    corner, fighting = (_road(name, 0.45, 0.66, 30.0) for name in (
+        'lmpc-triggered-pff-h0.1-lag-tolerant', 'lmpc-triggered-pfr-h0.1-lag-tolerant'))
+    assert corner['rms_position_error_m'] < 1.5e-3
+    assert fighting['rms_position_error_m'] > 2.0 * corner['rms_position_error_m']
+    assert corner['solves'] <= 98                            # of 301 steps
+    tight, failing = (_road(name, 0.76, 0.33, 25.0) for name in (
+        'lmpc-triggered-pff-h0.1-lag-tolerant', 'lmpc-triggered-pfr-h0.1-lag-tolerant'))
+    assert tight['max_position_error_after_10s_m'] < 0.25
+    assert failing['max_position_error_after_10s_m'] > 0.5
+
+
 @pytest.mark.ros
 @pytest.mark.slow
-def test_the_graph_runs_the_lag_tolerant_variant_as_headless_through_a_relaxed_corner():
-    """The lag-tolerant variant's parameters over the real nodes in lockstep, on a right-angled
-    road whose corner (at 3.6 s) makes the QP infeasible, with a 20 ms unmodelled drive lag:
-    the same run as headless, relaxed solves included."""
+@pytest.mark.parametrize('name', ['lmpc-triggered-pfr-h0.1-lag-tolerant',
+                                  'lmpc-triggered-pff-h0.1-lag-tolerant'])
+def test_the_graph_runs_the_lag_tolerant_variants_as_headless_through_a_tight_corner(name):
+    """The lag-tolerant variants' parameters over the real nodes in lockstep, on a
+    right-angled road whose corner (at 3.6 s) is tighter than the bounds allow (the paper's
+    increments: the QP is infeasible there, and relaxed), with a 20 ms unmodelled drive lag:
+    the same run as headless."""
     from test_nodes_baselines import run_both
-    variant = _spec_overrides('lmpc-triggered-pfr-h0.1-lag-tolerant')
+    variant = _spec_overrides(name)
     shared = {**variant['shared'], 'trajectory.name': 'right_angle',
               'trajectory.right_angle.leg_length': 2.0, 'trajectory.right_angle.speed': 0.56,
               'trajectory.right_angle.corner_radius': 0.26}
@@ -217,4 +291,6 @@ def test_the_graph_runs_the_lag_tolerant_variant_as_headless_through_a_relaxed_c
     loop = ClosedLoop(load_experiment_config('config/paper.yaml', {
         **variant, 'shared': shared, 'plant_sim': plant}))
     loop.run(6.0)
-    assert loop.motion.relaxed > 0 and loop.motion.failures == 0
+    assert loop.motion.failures == 0
+    # The command's increments keep every problem feasible; the paper's need relaxing.
+    assert (loop.motion.relaxed > 0) == (name == 'lmpc-triggered-pfr-h0.1-lag-tolerant')

@@ -87,6 +87,22 @@ controllers:
       force_controller: {pose_feedback.enabled: true, eso.torque_lag: 0.025,
                          eso.linear.velocity_gain: 90.0, eso.angular.velocity_gain: 90.0,
                          aismc.delta: 0.1}
+  # The lag-tolerant variant planning corners within its bounds (docs/dual-loop.md): the
+  # Laguerre network spans the command's increments (the reference's steps enter as known
+  # input, so a corner's plan is always feasible), the error model follows the reference's
+  # heading over the horizon and weighs position 10x, and the pose feedback holds the robot
+  # to the plan's predicted poses where the reference leaves the velocity bounds (pff).
+  - name: lmpc-triggered-pff-h0.1-lag-tolerant
+    overrides:
+      shared: {timing.outer_period: 0.1, timing.command_ramp: 0.05}
+      lmpc: {controller: lmpc-triggered, plan_poses: feasible, lmpc.prediction_horizon: 40,
+             lmpc.control_horizon: 12, lmpc.dv_max: 0.1, lmpc.domega_max: 0.25,
+             lmpc.laguerre_pole: 0.8944, trigger.kappa: 4.0, lmpc.infeasible: relax,
+             lmpc.increments_of: command, lmpc.linearisation: along_horizon,
+             lmpc.state_weights: [10.0, 10.0, 1.0]}
+      force_controller: {pose_feedback.enabled: true, eso.torque_lag: 0.025,
+                         eso.linear.velocity_gain: 90.0, eso.angular.velocity_gain: 90.0,
+                         aismc.delta: 0.1}
   # Stiffer gains than Kanayama's classic (10, 64, 16), the same (40, 400, 40) for the
   # baseline and for the variants' pose feedback (docs/dual-loop.md: the comparison at the
   # defaults, and at these).
@@ -124,6 +140,18 @@ controllers:
       lmpc: {controller: lmpc-triggered, plan_poses: reference, lmpc.prediction_horizon: 40,
              lmpc.control_horizon: 12, lmpc.dv_max: 0.1, lmpc.domega_max: 0.25,
              lmpc.laguerre_pole: 0.8944, trigger.kappa: 4.0, lmpc.infeasible: relax}
+      force_controller: {pose_feedback.enabled: true, eso.torque_lag: 0.025,
+                         eso.linear.velocity_gain: 90.0, eso.angular.velocity_gain: 90.0,
+                         aismc.delta: 0.1, pose_feedback.k_x: 40.0, pose_feedback.k_y: 400.0,
+                         pose_feedback.k_theta: 40.0}
+  - name: lmpc-triggered-pff-h0.1-lag-tolerant-stiff
+    overrides:
+      shared: {timing.outer_period: 0.1, timing.command_ramp: 0.05}
+      lmpc: {controller: lmpc-triggered, plan_poses: feasible, lmpc.prediction_horizon: 40,
+             lmpc.control_horizon: 12, lmpc.dv_max: 0.1, lmpc.domega_max: 0.25,
+             lmpc.laguerre_pole: 0.8944, trigger.kappa: 4.0, lmpc.infeasible: relax,
+             lmpc.increments_of: command, lmpc.linearisation: along_horizon,
+             lmpc.state_weights: [10.0, 10.0, 1.0]}
       force_controller: {pose_feedback.enabled: true, eso.torque_lag: 0.025,
                          eso.linear.velocity_gain: 90.0, eso.angular.velocity_gain: 90.0,
                          aismc.delta: 0.1, pose_feedback.k_x: 40.0, pose_feedback.k_y: 400.0,

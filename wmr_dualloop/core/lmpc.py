@@ -27,6 +27,19 @@ Delta eta~). Both are box constraints on ``[Delta eta~(m); eta~(m)]``, linear in
 constraint matrix is built once and only its bounds change. ``terminal_constraint`` adds
 Theorem 1's ``x(k+N_p) = 0``.
 
+``increments_of: command`` lets the Laguerre network span the increments of the command
+instead, ``Delta eta_c(k+m) = -blockdiag(L_v(m)^T, L_w(m)^T) nu``, so that
+``Delta eta~(k+m) = Delta eta_r(k+m) + L(m)^T nu``: the reference's own increments enter the
+prediction as known input (``eta~(k+m) = eta_r(k+m) - eta_c(k-1) + sum_{j<=m} L(j)^T nu``),
+the bounds on the command no longer move with the reference, and ``nu = 0`` (hold the
+previous command) always meets them. The weight stays the paper's: ``a |mu|^2`` with
+``mu = mu_r + nu``, ``mu_r`` the basis's least-squares fit of ``Delta eta_r`` over the
+horizon, so where the reference's increments lie in the span of the basis the problem is the
+paper's under a change of variables (the tests check it). Where they do not (a step in
+omega_r at the entry of a corner, which no sum of 8 Laguerre functions makes while keeping
+the command's other increments within their bounds), the paper's problem is infeasible and
+this one plans the corner within its bounds.
+
 A reference the bounds cannot follow (a corner tighter than ``v_r / omega_max``, whose
 omega_r steps past the bound) can make the problem infeasible: the Laguerre functions span no
 increment sequence that keeps the command within its increment bounds through the step.
@@ -104,6 +117,10 @@ class LmpcConfig(Validated):
     solver: str = spec('qpsolvers backend', 'clarabel', kind=str)
     unconstrained_shortcut: bool = spec('skip the backend when the unconstrained optimum is '
                                         'feasible', True, kind=bool)
+    increments_of: str = spec('what the Laguerre network spans: the increments of the '
+                              'feedback eta~ (the paper), or of the command eta_c (the '
+                              'reference\'s own change then enters the prediction as known)',
+                              'feedback', choices=('feedback', 'command'))
     infeasible: str = spec('when a solve fails (the bounds admit no plan): fail (the motion '
                            'controller falls back to the stored plan or the previous command), '
                            'or relax (solve again with every bound widened by one least slack, '
@@ -239,6 +256,7 @@ class PredictiveController:
         self._g = np.vstack([rows, -rows])
         self._weights = np.tile(np.asarray(config.state_weights), horizon)
         self._hessian_reg = config.input_weight * np.eye(2 * n)
+        self._basis_fit = np.linalg.pinv(basis)
         self._eta_max = np.tile(config.velocity_bounds, (steps, 1))
         self._d_max = np.tile(config.increment_bounds, (steps, 1))
         self.solver = QpSolver(config.solver, config.unconstrained_shortcut)
@@ -332,17 +350,32 @@ class PredictiveController:
         cfg = self.config
         n = self._n
         reference = window.velocity
-        known = np.broadcast_to(previous_feedback, (cfg.prediction_horizon, 2))
+        known = self._known_feedback(previous_feedback, reference)
         if cfg.discretisation == 'midpoint':
             known = known + 0.5 * (reference[2:] - reference[1:-1])
-        if self._ramp_share:
+        if self._ramp_share and cfg.increments_of == 'feedback':
             known = known + self._ramp_share * (reference[1:-1] - reference[:-2])
         p_steps, free = self.prediction(np.asarray(error, float), known, window)
         p = p_steps.reshape(-1, n)
         free_flat = free.reshape(-1)
         pw = p.T * self._weights
         constant = float(free_flat @ (self._weights * free_flat))
-        return pw @ p + self._hessian_reg, pw @ free_flat, constant, p_steps, free
+        gradient = pw @ free_flat
+        if cfg.increments_of == 'command':
+            # a |nu + mu_r|^2: the paper's a |mu|^2 with mu = mu_r + nu, mu_r the basis's
+            # least-squares fit of the reference's increments.
+            fit = (self._basis_fit @ np.diff(reference[:-1], axis=0)).T.reshape(-1)
+            gradient = gradient + cfg.input_weight * fit
+            constant += cfg.input_weight * float(fit @ fit)
+        return pw @ p + self._hessian_reg, gradient, constant, p_steps, free
+
+    def _known_feedback(self, previous_feedback, reference):
+        """(N_p, 2) the part of eta~(k+m) that the decision variables do not move:
+        eta~(k-1) (``increments_of: feedback``), or eta_r(k+m) - eta_c(k-1) (``command``)."""
+        horizon = self.config.prediction_horizon
+        if self.config.increments_of == 'feedback':
+            return np.broadcast_to(previous_feedback, (horizon, 2))
+        return previous_feedback + (reference[1:-1] - reference[0])
 
     def solve(self, error, previous_feedback, window: ReferenceWindow):
         """Solve at step k for ``error`` q~(k) and ``previous_feedback`` eta~(k-1).
@@ -355,9 +388,10 @@ class PredictiveController:
         hessian, gradient, constant, p, free = self.cost_matrices(error, previous_feedback,
                                                                   window)
         a = b = None
+        known = self._known_feedback(previous_feedback, window.velocity)
         if cfg.terminal_constraint:
             a = np.vstack([p[-1], self._lc_basis[-1]])
-            b = -np.concatenate([free[-1], previous_feedback])
+            b = -np.concatenate([free[-1], known[-1]])
         # J = mu^T H mu + 2 g^T mu has the minimiser of 1/2 mu^T H mu + g^T mu.
         bounds = self._bound_vector(previous_feedback, window)
         try:
@@ -370,7 +404,7 @@ class PredictiveController:
         predicted = np.empty((len(free) + 1, 3))
         predicted[0] = error
         predicted[1:] = free + p @ mu
-        feedback = previous_feedback + self._lc_basis @ mu
+        feedback = known + self._lc_basis @ mu
         if result.method == 'relaxed':
             # Outside the bounds by the slack: the commands projected onto them.
             reference = window.velocity[:-1]
@@ -384,21 +418,25 @@ class PredictiveController:
                     result.method, time.perf_counter() - start)
 
     def _bound_vector(self, previous_feedback, window):
-        """``h`` of ``G mu <= h``: the upper bounds on ``[Delta eta~(m); change of eta~ since
-        k-1]`` over the constrained steps, then the negated lower bounds."""
+        """``h`` of ``G mu <= h``: the upper bounds on the decision's part of
+        ``[Delta eta~(m); eta~(m)]`` over the constrained steps, then the negated lower
+        bounds: the bounds on eta~ (``constraint_on: feedback``) or on eta_c = eta_r - eta~
+        (``command``), less the part the decision does not move."""
         cfg = self.config
         steps = cfg.constrained_steps
         eta_max, d_max = self._eta_max, self._d_max
+        reference = window.velocity[:steps + 1]
+        known = self._known_feedback(previous_feedback, window.velocity)[:steps]
+        # The known part's own increments: the reference's, when the command's are spanned.
+        known_increment = (reference[1:] - reference[:-1]
+                           if cfg.increments_of == 'command' else 0.0)
         if cfg.constraint_on == 'feedback':
-            inc_lo, inc_hi = -d_max, d_max
-            val_lo = -eta_max - previous_feedback
-            val_hi = eta_max - previous_feedback
+            inc_centre, val_centre = -known_increment, -known
         else:
-            reference = window.velocity[:steps + 1]
-            d_ref = reference[1:] - reference[:-1]
-            inc_lo, inc_hi = d_ref - d_max, d_ref + d_max
-            offset = reference[1:] - previous_feedback
-            val_lo, val_hi = offset - eta_max, offset + eta_max
+            inc_centre = (reference[1:] - reference[:-1]) - known_increment
+            val_centre = reference[1:] - known
+        inc_lo, inc_hi = inc_centre - d_max, inc_centre + d_max
+        val_lo, val_hi = val_centre - eta_max, val_centre + eta_max
         return np.concatenate([inc_hi.reshape(-1), val_hi.reshape(-1),
                                -inc_lo.reshape(-1), -val_lo.reshape(-1)])
 

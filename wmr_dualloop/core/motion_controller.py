@@ -54,7 +54,7 @@ from .trigger import PERIODIC, START, SolutionCondition, TriggerConfig
 from .validation import Validated, check_live_change, spec
 
 CONTROLLERS = ('lmpc-triggered', 'lmpc', 'mpc', 'kanayama', 'nmpc')
-PLAN_POSES = ('unicycle', 'reference')
+PLAN_POSES = ('unicycle', 'reference', 'predicted', 'feasible')
 STORED = 'stored'
 FALLBACK = 'fallback'
 OVERRUN = 'overrun'
@@ -77,8 +77,10 @@ class MotionConfig(Validated):
                            'step), or a baseline: MPC, Kanayama\'s law, nonlinear MPC',
                            'lmpc-triggered', choices=CONTROLLERS)
     plan_poses: str = spec('poses the plan carries for the inner loop\'s pose feedback: the '
-                           'unicycle under the planned commands, or the reference at each row',
-                           'unicycle', choices=PLAN_POSES)
+                           'unicycle under the planned commands, the reference at each row, '
+                           'the reference less the predicted error, or feasible: the '
+                           'reference\'s where its velocities are within the bounds over the '
+                           'plan, else the predicted', 'unicycle', choices=PLAN_POSES)
     solve_budget: float = spec('longest useful solve; a slower solution is adopted one step '
                                'late [s]; 0 means the period h', 0.0, lo=0.0, hi=60.0,
                                live=True)
@@ -182,7 +184,13 @@ class MotionController:
         The poses (``plan_poses``): ``unicycle``, the robot's pose under the rows
         (:func:`.pose_feedback.predict_poses`), so the pose feedback holds the robot to the
         plan; ``reference``, the reference's pose at each row, so it holds the robot to the
-        reference, the rows its feed-forward."""
+        reference, the rows its feed-forward; ``predicted``, the reference's pose less the
+        plan's predicted error, ``q_r(k+j) - q~*(k+j|k)``, so it holds the robot to the
+        LMPC's own prediction (the nominal of tube MPC), the one the solution condition
+        judges; ``feasible``, the reference's poses while the reference's velocities stay
+        within the velocity bounds over the plan's rows, the predicted ones in a plan that
+        meets a stretch beyond them (a corner tighter than ``v_r / omega_max``), where
+        holding the robot to the reference would fight the plan's way round."""
         usable = self.usable_rows
         commands, lmpc = plan.commands, self.config.lmpc
         tail = len(commands) - usable
@@ -190,9 +198,14 @@ class MotionController:
         sequence = np.vstack([commands[:usable], onto_bounds(
             commands[usable:], commands[usable - 1], [-bounds] * tail, [bounds] * tail,
             [-step] * tail, [step] * tail)])
-        if self.config.plan_poses == 'reference':
+        kind = self.config.plan_poses
+        if kind != 'unicycle':
             count = len(sequence)
             poses = np.column_stack([window.position[1:count + 1], window.theta[1:count + 1]])
+            beyond = bool(np.any(np.abs(window.velocity[1:count + 1]) > bounds))
+            if kind == 'predicted' or (kind == 'feasible' and beyond):
+                # q_r - q~*: where the plan says the robot will be (world-frame errors).
+                poses = poses - plan.predicted_errors[:count]
         else:
             poses = predict_poses(np.asarray(pose, float), sequence, self.previous_command,
                                   self.period, self._command_ramp)
