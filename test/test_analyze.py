@@ -276,9 +276,9 @@ def test_a_launched_lockstep_run_analyses_to_the_metrics_the_launcher_printed(tm
     if '--record' in HELP:
         command += ['--record', str(path)]
     for attempt in range(2):
-        # A second try only when the launcher itself lost messages ("no progress"): its
-        # publishers keep 10 samples, so a subscriber descheduled for ~20 ms on a loaded
-        # 2-core machine misses some (see the report on the QoS depth of state topics).
+        # A second try only when the launcher itself lost messages ("no progress"): a
+        # subscriber descheduled for longer than its publishers' depth lasts (100 samples,
+        # ~0.25 s in lockstep) on a loaded 2-core machine misses some.
         process = None
         if '--record' not in HELP:
             process = start_recorder_process(path, config=PAPER, env=env)

@@ -8,8 +8,10 @@ fails when it is stale). Names are relative (``-r __ns:=/robot1`` moves the grap
 
 QoS kinds (:func:`wmr_dualloop.nodes.qos` builds the profiles):
 
-- ``command``: reliable, keep last 10, volatile: lockstep has one message outstanding at a
-  time and may lose none, and a late command is worth nothing to a later subscriber;
+- ``command``: reliable, keep last 100, volatile: lockstep has one message outstanding at a
+  time and may lose none, a recording may lose none either (its subscriber can be
+  descheduled for tens of milliseconds), and a late command is worth nothing to a later
+  subscriber;
 - ``state``: reliable, keep last 100, volatile: the LMPC answers every odometry but may fall
   up to an outer period (20 samples) behind in lockstep, and a recording must see every sample;
 - ``latched``: reliable, transient local, depth 1: published once (or when it changes), a

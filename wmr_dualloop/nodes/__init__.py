@@ -118,8 +118,10 @@ def header_stamp_ns(raw):
 def qos(kind):
     """The QoS profile of a kind of topic (rclpy imported here).
 
-    - ``command``: reliable, keep last 10, volatile: lockstep needs every desired velocity,
-      plan and torque message; 10 covers a burst without blocking the publisher;
+    - ``command``: reliable, keep last 100, volatile: lockstep needs every desired velocity,
+      plan and torque message, and so does a recording: a reliable writer keeps only its
+      last ``depth`` samples for a reader that has not acknowledged them, and at lockstep's
+      ~400 torques/s a recorder descheduled for 25 ms lost some with 10;
     - ``state``: reliable, keep last 100, volatile, for odometry and the published estimates
       and status: the lmpc node answers every odometry with its reference but may fall up to
       an outer period (20 samples) behind the plant in lockstep, and a recording must see
@@ -133,7 +135,7 @@ def qos(kind):
     reliable = dict(history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
                     durability=DurabilityPolicy.VOLATILE)
     if kind == 'command':
-        return QoSProfile(depth=10, **reliable)
+        return QoSProfile(depth=100, **reliable)
     if kind == 'state':
         return QoSProfile(depth=100, **reliable)
     if kind == 'observer':
