@@ -283,7 +283,8 @@ H01 = dict(prediction_horizon=40, control_horizon=12, dv_max=0.1, domega_max=0.2
 def test_command_increments_plan_a_corner_whose_step_the_papers_increments_cannot_follow():
     """On the robot's path into a corner (omega_r steps by 0.69 rad/s, 9 steps ahead, the
     bound 0.25 per step) the paper's problem is infeasible: the Laguerre functions of eta~
-    make no such step while the command's other increments stay bounded. With the command's
+    make no such step while the command's other increments stay bounded, and its relaxed plan
+    turns the wrong way. With the command's
     increments spanned, holding the command is always feasible, and the plan turns into the
     corner ahead of it, every row within the bounds."""
     window = _corner_window(40, 0.1, step_at=10)
@@ -291,6 +292,10 @@ def test_command_increments_plan_a_corner_whose_step_the_papers_increments_canno
         warnings.simplefilter('ignore')
         with pytest.raises(SolverError):
             LmpcController(LmpcConfig(**H01), 0.1, 0.05).solve(np.zeros(3), np.zeros(2), window)
+        # The least violation turns right before the left corner (docs/dual-loop.md).
+        relaxed = LmpcController(LmpcConfig(**H01, infeasible='relax'), 0.1, 0.05).solve(
+            np.zeros(3), np.zeros(2), window)
+    assert relaxed.method == 'relaxed' and relaxed.commands[:9, 1].max() < -0.2
     config = LmpcConfig(**H01, increments_of='command')
     plan = LmpcController(config, 0.1, 0.05).solve(np.zeros(3), np.zeros(2), window)
     rows = plan.commands[:config.constrained_steps]
