@@ -69,11 +69,36 @@ def test_perturbations_make_the_condition_fire():
     assert 0 in history[1:]
 
 
-def motion_on_line(**config):
+def motion_on_line(budget_clock='wall', **config):
     trajectory = Line(LineConfig(speed=0.5))
     motion = MotionController(MotionConfig(lmpc=LmpcConfig(solver='quadprog'), **config),
-                              trajectory, half_track=0.4, period=0.2)
+                              trajectory, half_track=0.4, period=0.2, budget_clock=budget_clock)
     return motion, np.array([0.1, -0.2, 0.05])
+
+
+@pytest.mark.parametrize('clock', ['wall', 'cpu'])
+def test_a_solve_stalled_by_the_scheduler_is_late_in_real_time_only(clock):
+    """A solve whose process sleeps 60 ms (as a descheduled one waits), against a 30 ms
+    budget: late in real time (``budget_clock: wall``), on time in simulated time (``cpu``:
+    the solving thread's CPU time, ~1 ms), where a stall must not change the run."""
+    import time
+    motion, pose = motion_on_line(budget_clock=clock, controller='lmpc', solve_budget=0.03)
+    motion.step(0.0, pose)
+    solve = motion.predictor.solve
+
+    def stalled(*args):
+        time.sleep(0.06)
+        return solve(*args)
+    motion.predictor.solve = stalled
+    second = motion.step(0.2, pose + 0.01)
+    assert second.solve_time < 0.03 < second.step_time    # the solve itself was quick
+    assert (second.reason == 'overrun') == (clock == 'wall')
+    assert motion.overruns == (clock == 'wall')
+
+
+def test_an_unknown_budget_clock_is_refused():
+    with pytest.raises(ValueError, match="budget_clock='sim'"):
+        motion_on_line(budget_clock='sim')
 
 
 def test_a_failed_solve_falls_back_on_the_stored_plan_then_holds():

@@ -23,7 +23,10 @@ increment (``fallback``, counted in ``failures``); with ``lmpc.infeasible: relax
 infeasible problem is solved again with its bounds relaxed and its plan projected onto them
 (:mod:`.lmpc`; counted in ``relaxed``). A solve that
 takes longer than ``solve_budget`` is too late for its period: the stored plan covers the
-step and the new one takes over from the next (``overrun``, counted).
+step and the new one takes over from the next (``overrun``, counted). How long it took is
+its wall time when the outer loop runs in real time (``budget_clock: wall``, the node's
+realtime mode), and the solving thread's CPU time in simulated time (``cpu``: headless,
+lockstep), where a process the scheduler stalls mid-solve would otherwise change the run.
 
 Only the rows of a plan that carry the constraints are ever used or handed on: the first
 ``min(N_c, constrained_steps)`` (:attr:`MotionController.usable_rows`), within the velocity
@@ -55,6 +58,7 @@ from .validation import Validated, check_live_change, spec
 
 CONTROLLERS = ('lmpc-triggered', 'lmpc', 'mpc', 'kanayama', 'nmpc')
 PLAN_POSES = ('unicycle', 'reference', 'predicted', 'feasible')
+BUDGET_CLOCKS = ('wall', 'cpu')
 STORED = 'stored'
 FALLBACK = 'fallback'
 OVERRUN = 'overrun'
@@ -82,8 +86,9 @@ class MotionConfig(Validated):
                            'reference\'s where its velocities are within the bounds over the '
                            'plan, else the predicted', 'unicycle', choices=PLAN_POSES)
     solve_budget: float = spec('longest useful solve; a slower solution is adopted one step '
-                               'late [s]; 0 means the period h', 0.0, lo=0.0, hi=60.0,
-                               live=True)
+                               'late [s] (wall time in realtime mode, the solve\'s CPU time '
+                               'in lockstep and headless); 0 means the period h', 0.0, lo=0.0,
+                               hi=60.0, live=True)
     lmpc: LmpcConfig = dataclasses.field(default_factory=LmpcConfig)
     trigger: TriggerConfig = dataclasses.field(default_factory=TriggerConfig)
     kanayama: KanayamaConfig = dataclasses.field(default_factory=KanayamaConfig)
@@ -136,10 +141,15 @@ class MotionController:
     """LMPC (optionally triggered) or a baseline, stepping every ``period`` = h.
 
     ``trajectory`` may be None (a path that has not arrived): every step then rests.
+    ``budget_clock`` is what a solve's time is measured in against ``solve_budget``: ``wall``
+    in real time, ``cpu`` in simulated time (module docstring).
     """
 
     def __init__(self, config: MotionConfig, trajectory, half_track, period,
-                 command_ramp=0.0):
+                 command_ramp=0.0, budget_clock='wall'):
+        if budget_clock not in BUDGET_CLOCKS:
+            raise ValueError(f'budget_clock={budget_clock!r}: one of {", ".join(BUDGET_CLOCKS)}')
+        self._solve_clock = time.thread_time if budget_clock == 'cpu' else time.perf_counter
         self.trajectory = trajectory
         self.period = period
         self._half_track = half_track
@@ -302,6 +312,7 @@ class MotionController:
         solved, late = False, None
         if reason is not None:
             previous_feedback = ref[3:, 0] - self.previous_command
+            started = self._solve_clock()
             try:
                 plan = self.predictor.solve(error, previous_feedback, window)
             except SolverError:
@@ -313,7 +324,7 @@ class MotionController:
                 solved = True
                 plan = self._handed_on(plan, pose, window)
                 stored_left = self.plan is not None and steps < self.usable_rows
-                if plan.solve_time > self._budget and stored_left:
+                if self._solve_clock() - started > self._budget and stored_left:
                     # Too late for this period: the stored sequence covers it, and the new
                     # plan takes over from the next step, as an asynchronous solver's would.
                     self.overruns += 1

@@ -92,7 +92,7 @@ class ClosedLoop:
         self.force = ForceController(config.force, config.model, timing.command_ramp)
         self.motion = MotionController(config.motion, self.trajectory,
                                        config.model.half_track, timing.outer_period,
-                                       timing.command_ramp)
+                                       timing.command_ramp, budget_clock='cpu')
         self.velocity_robot = config.scenario.robot == 'velocity'
 
     def run(self, duration, progress=None):

@@ -124,7 +124,8 @@ class LmpcNode(Node):
         self.lockstep = self.settings.mode == 'lockstep'
         self.bounds = (motion.lmpc.v_max, motion.lmpc.omega_max)
         self.motion = MotionController(motion, None, configs['model'].half_track, self.period,
-                                       timing.command_ramp)
+                                       timing.command_ramp,
+                                       budget_clock='cpu' if self.lockstep else 'wall')
         self.parameters.on_change(lambda c: self.motion.reconfigure(c['own']))
         # The trajectory to start at the next start, and the running one's t_start [ns].
         self._ready = make_trajectory(self.trajectory_config, self.bounds)
