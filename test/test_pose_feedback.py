@@ -142,25 +142,6 @@ def test_the_force_controller_node_refuses_pose_feedback_without_the_pose():
                                                    'velocity_source': 'joint_states'}})
 
 
-def test_reference_poses_are_the_reference_at_each_row_and_hold_the_robot_to_it():
-    """``plan_poses: reference``: each row's pose is the reference's at the row's time, and on
-    the paper's scenario the pose feedback about them beats the one about the unicycle."""
-    from wmr_dualloop.core.motion_controller import MotionController
-    from wmr_dualloop.core.trajectories import make_trajectory
-    config = replaced(FEEDBACK, 'motion', plan_poses='reference')
-    trajectory = make_trajectory(config.trajectory)
-    motion = MotionController(config.motion, trajectory, config.model.half_track, 0.2, 0.1)
-    t = 3.0
-    output = motion.step(t, np.array([0.1, 0.2, 0.3]))
-    _, _, poses = motion.planned_sequence(output)
-    ref = trajectory.sample(t + 0.2 * np.arange(len(poses)))
-    np.testing.assert_allclose(poses, np.column_stack([ref.x, ref.y, ref.theta]), atol=1e-12)
-    unicycle = compute_metrics(run_experiment(FEEDBACK, 60.0))
-    reference = compute_metrics(run_experiment(config, 60.0))
-    assert reference['rms_position_error_m'] < 0.5 * unicycle['rms_position_error_m']
-    assert reference['solves'] <= 98          # the paper's count
-
-
 def _plan_poses(config, t, offset):
     """The poses handed on by a first step at ``t`` from the reference's pose + ``offset``,
     with the reference's poses and the step's plan."""
@@ -173,6 +154,18 @@ def _plan_poses(config, t, offset):
     output = motion.step(t, reference[0] + offset)
     _, _, poses = motion.planned_sequence(output)
     return poses, reference, output.plan
+
+
+def test_reference_poses_are_the_reference_at_each_row_and_hold_the_robot_to_it():
+    """``plan_poses: reference``: each row's pose is the reference's at the row's time, and on
+    the paper's scenario the pose feedback about them beats the one about the unicycle."""
+    config = replaced(FEEDBACK, 'motion', plan_poses='reference')
+    poses, reference, _ = _plan_poses(config, 3.0, np.array([0.1, 0.2, 0.3]))
+    np.testing.assert_allclose(poses, reference, atol=1e-12)
+    unicycle = compute_metrics(run_experiment(FEEDBACK, 60.0))
+    reference = compute_metrics(run_experiment(config, 60.0))
+    assert reference['rms_position_error_m'] < 0.5 * unicycle['rms_position_error_m']
+    assert reference['solves'] <= 98          # the paper's count
 
 
 def test_predicted_poses_are_the_reference_less_the_plans_predicted_errors():

@@ -347,10 +347,14 @@ class PredictiveController:
     def cost_matrices(self, error, previous_feedback, window: ReferenceWindow):
         """Return ``(H, g, c, P, F)`` with ``J(mu) = mu^T H mu + 2 g^T mu + c`` (eqs. 24-25:
         H = Omega, g = Upsilon x(k)) and the predicted errors ``F + P mu`` (N_p x 3)."""
+        return self._cost_matrices(
+            error, self._known_feedback(previous_feedback, window.velocity), window)
+
+    def _cost_matrices(self, error, known, window):
+        """:meth:`cost_matrices` for ``known`` (:meth:`_known_feedback`)."""
         cfg = self.config
         n = self._n
         reference = window.velocity
-        known = self._known_feedback(previous_feedback, reference)
         if cfg.discretisation == 'midpoint':
             known = known + 0.5 * (reference[2:] - reference[1:-1])
         if self._ramp_share and cfg.increments_of == 'feedback':
@@ -385,15 +389,14 @@ class PredictiveController:
         start = time.perf_counter()
         cfg = self.config
         previous_feedback = np.asarray(previous_feedback, float)
-        hessian, gradient, constant, p, free = self.cost_matrices(error, previous_feedback,
-                                                                  window)
-        a = b = None
         known = self._known_feedback(previous_feedback, window.velocity)
+        hessian, gradient, constant, p, free = self._cost_matrices(error, known, window)
+        a = b = None
         if cfg.terminal_constraint:
             a = np.vstack([p[-1], self._lc_basis[-1]])
             b = -np.concatenate([free[-1], known[-1]])
         # J = mu^T H mu + 2 g^T mu has the minimiser of 1/2 mu^T H mu + g^T mu.
-        bounds = self._bound_vector(previous_feedback, window)
+        bounds = self._bound_vector(known, window)
         try:
             result = self.solver.solve(hessian, gradient, self._g, bounds, a, b)
         except SolverError:
@@ -417,23 +420,23 @@ class PredictiveController:
         return Plan(increments, feedback, commands, predicted, mu, cost,
                     result.method, time.perf_counter() - start)
 
-    def _bound_vector(self, previous_feedback, window):
+    def _bound_vector(self, known, window):
         """``h`` of ``G mu <= h``: the upper bounds on the decision's part of
         ``[Delta eta~(m); eta~(m)]`` over the constrained steps, then the negated lower
         bounds: the bounds on eta~ (``constraint_on: feedback``) or on eta_c = eta_r - eta~
-        (``command``), less the part the decision does not move."""
+        (``command``), less ``known``, the part the decision does not move."""
         cfg = self.config
         steps = cfg.constrained_steps
         eta_max, d_max = self._eta_max, self._d_max
         reference = window.velocity[:steps + 1]
-        known = self._known_feedback(previous_feedback, window.velocity)[:steps]
+        known = known[:steps]
+        change = reference[1:] - reference[:-1]
         # The known part's own increments: the reference's, when the command's are spanned.
-        known_increment = (reference[1:] - reference[:-1]
-                           if cfg.increments_of == 'command' else 0.0)
+        known_increment = change if cfg.increments_of == 'command' else 0.0
         if cfg.constraint_on == 'feedback':
             inc_centre, val_centre = -known_increment, -known
         else:
-            inc_centre = (reference[1:] - reference[:-1]) - known_increment
+            inc_centre = change - known_increment
             val_centre = reference[1:] - known
         inc_lo, inc_hi = inc_centre - d_max, inc_centre + d_max
         val_lo, val_hi = val_centre - eta_max, val_centre + eta_max
