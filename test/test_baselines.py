@@ -157,7 +157,7 @@ def test_the_force_controller_runs_the_pi_loop_with_the_eso_beside_it():
     force = ForceController(ForceConfig(inner='pi'), model, 0.1)
     for j in range(301):
         if j % 20 == 0:     # a command every 0.2 s, as the outer loop sends them
-            force.set_command(j * 0.01, [0.5, 0.3])
+            force.offer(j * 0.01, [[0.5, 0.3]])
         out = force.step(j * 0.01, plant.state[3:])
         plant.step(out.torques, 0.01)
     # The paper's disturbance, |d| ~ 3.2 m/s^2 and 5.1 rad/s^2 at 0.5 rad/s, leaves about
@@ -177,7 +177,7 @@ def test_a_command_renewed_every_inner_period_rises_at_the_rate_limit():
     force = ForceController(ForceConfig(), ModelConfig(), 0.0)
     tracked = []
     for j in range(31):
-        force.set_command(j * 0.01, [0.8, 1.0])
+        force.offer(j * 0.01, [[0.8, 1.0]])
         out = force.step(j * 0.01, [0.0, 0.0])
         tracked.append(np.concatenate([out.command, out.command_rate]))
     tracked = np.array(tracked)

@@ -103,7 +103,8 @@ def track_step(config: ForceConfig, seconds=4.0):
     log = []
     for j in range(int(seconds / 0.01)):
         if j % 20 == 0:     # the outer loop's period; a step in desired velocity at 0.5 s
-            controller.set_command(j * 0.01, [0.5, 0.3] if j * 0.01 >= 0.5 else [0.0, 0.0])
+            command = [0.5, 0.3] if j * 0.01 >= 0.5 else [0.0, 0.0]
+            controller.offer(j * 0.01, [command])
         out = controller.step(j * 0.01, plant.state[3:])
         log.append(np.concatenate([[j * 0.01], plant.state[3:], out.torques]))
         plant.step(out.torques, 0.01)

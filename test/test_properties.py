@@ -42,10 +42,10 @@ def test_lmpc_commands_respect_their_bounds(error, heading, speed, turn, previou
        steps=st.integers(1, 30))
 def test_inner_loop_torques_are_finite_and_saturated(velocity, command, jump, steps):
     controller = ForceController(FORCE, ModelConfig(), ramp_time=0.1)
-    controller.set_command(0.0, command)
+    controller.offer(0.0, [command])
     for j in range(steps):
         if j == steps // 2:
-            controller.set_command(j * 0.01, jump)
+            controller.offer(j * 0.01, [jump])
         measured = np.array(velocity) * (1 + 0.1 * np.sin(j))
         torques = controller.step(j * 0.01, measured).torques
         assert np.all(np.isfinite(torques))

@@ -208,7 +208,7 @@ def test_a_loop_wound_up_by_a_brake_does_not_drive_the_robot_past_its_limits():
         peak = np.zeros(2)
         for j in range(800):
             if j % 20 == 0:
-                force.set_command(j * T, [0.6, 0.3])
+                force.offer(j * T, [[0.6, 0.3]])
             plant.step(force.step(j * T, plant.odometry()[3:]).torques, T)
             if 200 <= j < 260:
                 plant.state[3:] = 0.0

@@ -179,10 +179,6 @@ class ForceController:
         False when it is older than the plan in use."""
         return self.schedule.offer(stamp, commands, offsets, poses)
 
-    def set_command(self, t, command):
-        """A single desired velocity ``[v_c, omega_c]`` valid from ``t`` (a one-row plan)."""
-        return self.offer(t, [command])
-
     def _ramp_to(self, t, target, ramp, start=None):
         """Ramp from ``start`` (default: the value held) at ``t`` to ``target``, clamped to
         the limits, taking at least long enough to stay within the rate limits; linear at

@@ -3,7 +3,7 @@
     python -m wmr_dualloop.live.layout [--config config/paper.yaml] [--write [FILE]]
 
 builds the layout from the topic names, the field order of ``lmpc_status``
-(:data:`~wmr_dualloop.nodes.LMPC_STATUS_FIELDS`) and the bounds of a parameter file, and
+(:data:`~wmr_dualloop.interfaces.LMPC_STATUS_FIELDS`) and the bounds of a parameter file, and
 prints it or writes it (default: the shipped file; a test checks that the two agree). The
 panels (``docs/foxglove.md`` describes what each shows):
 

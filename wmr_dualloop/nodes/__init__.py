@@ -48,11 +48,6 @@ def stamp_ns(stamp):
     return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
-def stamp_seconds(stamp):
-    """``builtin_interfaces/Time`` -> seconds (float)."""
-    return stamp_ns(stamp) / 1e9
-
-
 def set_stamp(stamp, ns):
     """Write integer nanoseconds into a ``builtin_interfaces/Time`` (or Duration)."""
     stamp.sec, stamp.nanosec = divmod(int(ns), 1_000_000_000)

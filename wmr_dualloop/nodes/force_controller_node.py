@@ -24,10 +24,10 @@ measurement (``odom``, or with ``velocity_source: joint_states`` each ``joint_st
 ``inner: pi`` puts the PI baseline (:mod:`..core.velocity_pi`) in the AISMC's place; the ESO
 runs beside it, so the estimates are still published.
 
-Sign convention (INTERFACES.md, the paper's): ``J omega' = R (tau_l - tau_r) / r``, so the
-first of ``joints`` is the wheel whose torque turns the robot toward +omega; on a REP-103
-robot (x forward, y left, counter-clockwise +omega) that is the *right* wheel: set ``joints:
-[right_wheel, left_wheel]`` there.
+Sign convention (the paper's, :mod:`~wmr_dualloop.core.plant`): ``J omega' = R (tau_l -
+tau_r) / r``, so the first of ``joints`` is the wheel whose torque turns the robot toward
++omega; on a REP-103 robot (x forward, y left, counter-clockwise +omega) that is the *right*
+wheel: set ``joints: [right_wheel, left_wheel]`` there.
 
 ``mode: lockstep``: an odometry at or after an outer instant k h (``timing.outer_period``) is
 answered only once the plan stamped k h has been received (``lockstep_sync: outer``; the plan

@@ -12,7 +12,7 @@ from ``initial_pose``, or the reference's start minus ``initial_error``, and pub
 every inner period T (``timing.inner_period``) and at t = 0, stamped with simulated time (or,
 ``stamps: system``, with the system clock's time at the start plus the simulated time):
 
-- ``odom`` (Odometry, ``frames.odom`` -> ``frames.base_link``, per INTERFACES.md), first: the
+- ``odom`` (Odometry, ``frames.odom`` -> ``frames.base_link``, per docs/ros-graph.md), first: the
   true pose and the encoder twist through the odometry sensor model (``odometry.*``: noise,
   latency; :mod:`~wmr_dualloop.core.odometry`), as the headless runner feeds its controllers;
 - ``ground_truth`` (Odometry, same frames): the true state, for metrics and viewers;
