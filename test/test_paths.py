@@ -6,9 +6,10 @@ import math
 import numpy as np
 import pytest
 
-from wmr_dualloop.core.paths import PathError, path_from_poses, read_path_csv
-from wmr_dualloop.core.trajectories import (FileConfig, Finite, PathConfig, TrajectoryConfig,
-                                            anchored, make_trajectory, wrap_angle)
+from wmr_dualloop.core.paths import Finite, PathError, path_from_poses, read_path_csv
+from wmr_dualloop.core.reference_state import wrap_angle
+from wmr_dualloop.core.trajectories import (FileConfig, PathConfig, TrajectoryConfig, anchored,
+                                            make_trajectory)
 
 CONFIG = PathConfig()
 BOUNDS = (0.8, 1.0)

@@ -12,9 +12,9 @@ from wmr_dualloop.core.force_controller import ForceConfig, ForceController, Lim
 from wmr_dualloop.core.lmpc import LmpcConfig
 from wmr_dualloop.core.motion_controller import DONE, WAITING, MotionConfig, MotionController
 from wmr_dualloop.core.plant import ModelConfig
+from wmr_dualloop.core.paths import Finite
 from wmr_dualloop.core.simulation import scenario_plant
-from wmr_dualloop.core.trajectories import (Circle, CircleConfig, Finite, PathConfig, Rose,
-                                            RoseConfig)
+from wmr_dualloop.core.trajectories import Circle, CircleConfig, PathConfig, Rose, RoseConfig
 
 finite = dict(allow_nan=False, allow_infinity=False)
 LMPC = LmpcConfig(solver='quadprog')

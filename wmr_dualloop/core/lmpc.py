@@ -74,7 +74,7 @@ import numpy as np
 from .errors import SolverError
 from .laguerre import laguerre_basis
 from .qp import QpSolver
-from .trajectories import wrap_angle
+from .reference_state import wrap_angle
 from .validation import Validated, check_int, spec
 
 # The relaxed solve's weight on the slack's square: a bound violated by 0.01 m/s (or rad/s)

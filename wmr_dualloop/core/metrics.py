@@ -30,7 +30,7 @@ from typing import Optional
 
 import numpy as np
 
-from .trajectories import wrap_angle
+from .reference_state import wrap_angle
 
 
 @dataclasses.dataclass

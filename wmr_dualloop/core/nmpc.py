@@ -49,7 +49,7 @@ import numpy as np
 
 from .errors import ConfigError, SolverError
 from .lmpc import LmpcConfig, Plan, ReferenceWindow, command_bounds, onto_bounds
-from .trajectories import wrap_angle
+from .reference_state import wrap_angle
 from .validation import Validated, spec
 
 METHODS = ('ipopt', 'sqp')

@@ -6,9 +6,10 @@ A path is a list of positions ``(x_i, y_i)`` in the odometry frame, with or with
 **Timed** (times strictly increasing): pose i is due at trajectory time ``t_i``. x(t) and y(t)
 are interpolated by a quintic spline (scipy ``make_interp_spline``, C^4, so v_r, omega_r and
 their rates, which need the third derivative, are continuous; lower order for fewer than six
-poses), and :func:`~.trajectories.reference_from_derivatives` gives the reference. Before
+poses), and :func:`~.reference_state.reference_from_derivatives` gives the reference. Before
 ``t_0`` the reference holds the first pose at rest; after the last pose it is brought to rest
-along its last turn (:class:`~.trajectories.Finite`), then holds.
+along its last turn (:class:`Finite`, which also ends a built-in curve given a
+``duration``), then holds.
 
 **Untimed** (no times): the package time-parameterises the geometry:
 
@@ -44,7 +45,7 @@ import numpy as np
 from scipy.interpolate import make_interp_spline
 
 from .errors import ConfigError
-from .trajectories import Finite, Reference, reference_from_derivatives, wrap_angle
+from .reference_state import Reference, reference_from_derivatives, wrap_angle
 
 CUSP_ANGLE = math.radians(120.0)   # turn between consecutive chords treated as a reversal
 SMOOTHING = 0.2                     # s: averaging window of the profile's acceleration
@@ -97,6 +98,58 @@ def _check_turns(points):
         i = cusps[0] + 1
         raise PathError(f'path pose {i}: the path turns back by {math.degrees(turns[i - 1]):.0f}'
                         f' deg (a cusp needs reversing, which is not supported)')
+
+
+class Finite:
+    """A trajectory that ends at ``end`` [s] and is brought to rest along its last turn.
+
+    From the state at ``end`` (speed v_e, turn rate omega_e) both are scaled down together by
+    ``1 - S(u)``, ``u = (t - end) / T_b``, S the smoothstep ``3u^2 - 2u^3``, so the reference
+    keeps the curvature it had (an arc, a straight line when omega_e = 0, a turn on the spot
+    when v_e = 0) and its rates stay within the path's bounds: T_b = 1.5 max(v_e / a,
+    |omega_e| / alpha) with a, alpha = ``path.acceleration``, ``path.angular_acceleration``
+    (the smoothstep's peak rate is 1.5 times its mean). Travelled: ``D(u) = T_b (u - u^3 +
+    u^4/2)`` times the speed, turned likewise. After ``end_time = end + T_b`` the reference holds
+    its final pose at rest.
+    """
+
+    def __init__(self, trajectory, end, path_config):
+        self.inner = trajectory
+        self.end = float(end)
+        last = trajectory.sample(self.end)
+        self._last = last
+        self.braking = 1.5 * max(abs(last.v) / path_config.acceleration,
+                                 abs(last.omega) / path_config.angular_acceleration)
+        self.end_time = self.end + self.braking
+
+    def sample(self, t):
+        """Reference at trajectory time ``t`` [s] (float or array)."""
+        scalar = np.ndim(t) == 0
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        inside = t <= self.end
+        ref = self.inner.sample(np.where(inside, t, self.end))
+        if not inside.all():
+            ref = Reference(*(np.where(inside, field, value) for field, value in
+                              zip(ref, self._braking(t))))
+        return Reference(*(float(f[0]) for f in ref)) if scalar else ref
+
+    def _braking(self, t):
+        last, duration = self._last, self.braking
+        u = np.clip((t - self.end) / duration, 0.0, 1.0) if duration > 0 else np.ones_like(t)
+        share = 1.0 - u * u * (3.0 - 2.0 * u)
+        rate = -6.0 * u * (1.0 - u) / duration if duration > 0 else np.zeros_like(t)
+        travelled = duration * (u - u ** 3 + 0.5 * u ** 4)
+        heading = last.theta + last.omega * travelled
+        distance = last.v * travelled
+        if abs(last.omega) > 1e-9 and abs(last.v) > 1e-12:
+            radius = last.v / last.omega
+            x = last.x + radius * (np.sin(heading) - math.sin(last.theta))
+            y = last.y - radius * (np.cos(heading) - math.cos(last.theta))
+        else:
+            x = last.x + distance * math.cos(last.theta)
+            y = last.y + distance * math.sin(last.theta)
+        return (x, y, wrap_angle(heading), last.v * share, last.omega * share, last.v * rate,
+                last.omega * rate)
 
 
 def _spline_order(count):

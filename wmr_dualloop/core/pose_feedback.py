@@ -37,7 +37,7 @@ import numpy as np
 
 from .kanayama import KanayamaGains, KanayamaLaw
 from .ramp import smoothstep
-from .trajectories import wrap_angle
+from .reference_state import wrap_angle
 from .validation import spec
 
 PREDICTION_SUBSTEPS = 20

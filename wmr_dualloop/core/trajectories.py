@@ -1,79 +1,29 @@
 """Reference trajectories with exact analytic derivatives.
 
-Each trajectory supplies only the position and its first three time derivatives;
-:func:`reference_from_derivatives` turns them into the reference pose and velocities of the
-paper's reference robot (q_r = [x_r, y_r, θ_r], η_r = [v_r, ω_r]) and their rates::
-
-    θ_r = atan2(ẏ, ẋ)                       v_r = sqrt(ẋ² + ẏ²)
-    ω_r = (ẋÿ − ẏẍ) / v_r²                  v̇_r = (ẋẍ + ẏÿ) / v_r
-    ω̇_r = (ẋy⃛ − ẏx⃛) / v_r² − 2 ω_r v̇_r / v_r
-
-No finite differences are used anywhere, so v̇_r and ω̇_r (needed by the feed-forward of the
-inner loop) are exact. Every built-in curve keeps v_r > 0, otherwise θ_r and ω_r are undefined.
+Each built-in curve supplies only the position and its first three time derivatives;
+:func:`~.reference_state.reference_from_derivatives` turns them into the reference pose and
+velocities of the paper's reference robot and their rates, with no finite differences, so
+v̇_r and ω̇_r (needed by the feed-forward of the inner loop) are exact. Every built-in curve
+keeps v_r > 0, otherwise θ_r and ω_r are undefined.
 
 Every trajectory is a function of **trajectory time** t = (clock time) − t_start, never of a
 clock's absolute value: the lmpc node chooses t_start (the first odometry, or a ``~/start``
 request), the headless runner starts at 0. ``trajectory.origin`` places a built-in curve in the
 odometry frame (:class:`Placed`, an SE(2) transform: rotate by yaw, then translate);
 ``anchor: start_pose`` moves it so that its pose at t = 0 is the robot's (:func:`anchored`);
-``duration`` > 0 ends it (:class:`Finite`: brought to rest, then held). A user's own path, from
-the ``trajectory`` topic or a CSV file, is built by :mod:`.paths`.
+``duration`` > 0 ends it (:class:`~.paths.Finite`: brought to rest, then held). A user's own
+path, from the ``trajectory`` topic or a CSV file, is built by :mod:`.paths`.
 """
 
 import dataclasses
 import math
-from typing import NamedTuple
 
 import numpy as np
 
 from .errors import ConfigError
+from .paths import Finite, path_from_poses, read_path_csv
+from .reference_state import Reference, reference_from_derivatives, wrap_angle
 from .validation import spec, Validated
-
-
-class Reference(NamedTuple):
-    """Reference state at time t; each field a float (scalar t) or an array shaped like t.
-
-    Units: x, y [m]; theta [rad] in (-pi, pi]; v [m/s]; omega [rad/s]; v_dot [m/s²];
-    omega_dot [rad/s²].
-    """
-
-    x: object
-    y: object
-    theta: object
-    v: object
-    omega: object
-    v_dot: object
-    omega_dot: object
-
-
-def wrap_angle(angle):
-    """Wrap ``angle`` [rad] (float or array) to (-pi, pi]."""
-    if isinstance(angle, float):      # the inner loop's case: Python's % is numpy's mod
-        return math.pi - (math.pi - angle) % (2.0 * math.pi)
-    wrapped = np.pi - np.mod(np.pi - np.asarray(angle, dtype=float), 2.0 * np.pi)
-    return float(wrapped) if wrapped.ndim == 0 else wrapped
-
-
-def reference_from_derivatives(x, y, dx, dy, ddx, ddy, dddx, dddy):
-    """Build a :class:`Reference` from position derivatives up to third order.
-
-    Inputs broadcast together; 0-d results are returned as floats. The formulas are in the
-    module docstring; ω̇_r is d/dt of (ẋÿ − ẏẍ)/v², using d(v²)/dt = 2 v v̇.
-    """
-    x, y, dx, dy, ddx, ddy, dddx, dddy = np.broadcast_arrays(
-        *(np.asarray(a, dtype=float) for a in (x, y, dx, dy, ddx, ddy, dddx, dddy)))
-    speed_sq = dx * dx + dy * dy
-    speed = np.sqrt(speed_sq)
-    omega = (dx * ddy - dy * ddx) / speed_sq
-    v_dot = (dx * ddx + dy * ddy) / speed
-    omega_dot = (dx * dddy - dy * dddx) / speed_sq - 2.0 * omega * v_dot / speed
-    theta = np.arctan2(dy, dx)
-    # atan2 returns -pi for (negative, -0.0); the convention here is (-pi, pi].
-    theta = np.where(theta == -np.pi, np.pi, theta)
-    fields = (x, y, theta, speed, omega, v_dot, omega_dot)
-    if x.ndim == 0:
-        return Reference(*(float(f) for f in fields))
-    return Reference(*(np.array(f) for f in fields))
 
 
 def _from_complex(z, dz, ddz, dddz):
@@ -258,7 +208,7 @@ TRAJECTORIES = {'rose': Rose, 'circle': Circle, 'lemniscate': Lemniscate, 'line'
 
 @dataclasses.dataclass(frozen=True)
 class PathConfig(Validated):
-    """How a path is time-parameterised and brought to rest (:mod:`.paths`, :class:`Finite`)."""
+    """How a path is time-parameterised and brought to rest (:mod:`.paths`)."""
 
     speed: float = spec('cruise speed of an untimed path (capped at the outer loop\'s v_max) '
                         '[m/s]', 0.5, lo=0.0, lo_open=True, hi=100.0)
@@ -323,7 +273,6 @@ def make_trajectory(config: TrajectoryConfig, velocity_bounds=None):
     if config.name == 'topic':
         return None
     if config.name == 'file':
-        from .paths import path_from_poses, read_path_csv
         times, points = read_path_csv(config.file.path)
         trajectory = path_from_poses(times, points, config.path, velocity_bounds)
     else:
@@ -366,58 +315,6 @@ class Placed:
         theta = wrap_angle(ref.theta + yaw)
         return ref._replace(x=x0 + c * ref.x - s * ref.y, y=y0 + s * ref.x + c * ref.y,
                             theta=theta)
-
-
-class Finite:
-    """A trajectory that ends at ``end`` [s] and is brought to rest along its last turn.
-
-    From the state at ``end`` (speed v_e, turn rate omega_e) both are scaled down together by
-    ``1 - S(u)``, ``u = (t - end) / T_b``, S the smoothstep ``3u^2 - 2u^3``, so the reference
-    keeps the curvature it had (an arc, a straight line when omega_e = 0, a turn on the spot
-    when v_e = 0) and its rates stay within the path's bounds: T_b = 1.5 max(v_e / a,
-    |omega_e| / alpha) with a, alpha = ``path.acceleration``, ``path.angular_acceleration``
-    (the smoothstep's peak rate is 1.5 times its mean). Travelled: ``D(u) = T_b (u - u^3 +
-    u^4/2)`` times the speed, turned likewise. After ``end_time = end + T_b`` the reference holds
-    its final pose at rest.
-    """
-
-    def __init__(self, trajectory, end, path_config):
-        self.inner = trajectory
-        self.end = float(end)
-        last = trajectory.sample(self.end)
-        self._last = last
-        self.braking = 1.5 * max(abs(last.v) / path_config.acceleration,
-                                 abs(last.omega) / path_config.angular_acceleration)
-        self.end_time = self.end + self.braking
-
-    def sample(self, t):
-        """Reference at trajectory time ``t`` [s] (float or array)."""
-        scalar = np.ndim(t) == 0
-        t = np.atleast_1d(np.asarray(t, dtype=float))
-        inside = t <= self.end
-        ref = self.inner.sample(np.where(inside, t, self.end))
-        if not inside.all():
-            ref = Reference(*(np.where(inside, field, value) for field, value in
-                              zip(ref, self._braking(t))))
-        return Reference(*(float(f[0]) for f in ref)) if scalar else ref
-
-    def _braking(self, t):
-        last, duration = self._last, self.braking
-        u = np.clip((t - self.end) / duration, 0.0, 1.0) if duration > 0 else np.ones_like(t)
-        share = 1.0 - u * u * (3.0 - 2.0 * u)
-        rate = -6.0 * u * (1.0 - u) / duration if duration > 0 else np.zeros_like(t)
-        travelled = duration * (u - u ** 3 + 0.5 * u ** 4)
-        heading = last.theta + last.omega * travelled
-        distance = last.v * travelled
-        if abs(last.omega) > 1e-9 and abs(last.v) > 1e-12:
-            radius = last.v / last.omega
-            x = last.x + radius * (np.sin(heading) - math.sin(last.theta))
-            y = last.y - radius * (np.cos(heading) - math.cos(last.theta))
-        else:
-            x = last.x + distance * math.cos(last.theta)
-            y = last.y + distance * math.sin(last.theta)
-        return (x, y, wrap_angle(heading), last.v * share, last.omega * share, last.v * rate,
-                last.omega * rate)
 
 
 def pose_error(reference, pose):
