@@ -2,6 +2,7 @@
 
 import itertools
 import os
+import socket
 import time
 
 import pytest
@@ -15,33 +16,68 @@ def unique_domain_id():
     return 1 + (os.getpid() * 7 + 37 * next(_COUNTER) + int(time.time())) % 230
 
 
+def domain_env(domain_id):
+    """This process's environment on ROS domain ``domain_id``, discovering on this host only
+    (for a ROS subprocess)."""
+    return dict(os.environ, ROS_DOMAIN_ID=str(domain_id),
+                ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+
+
 @pytest.fixture
 def ros_env(monkeypatch):
-    """Environment for a ROS subprocess: its own ROS_DOMAIN_ID, localhost discovery."""
-    domain = unique_domain_id()
-    monkeypatch.setenv('ROS_DOMAIN_ID', str(domain))
-    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    return dict(os.environ)
+    """:func:`domain_env` of a domain of its own, set in this process's environment too."""
+    env = domain_env(unique_domain_id())
+    for name in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE'):
+        monkeypatch.setenv(name, env[name])
+    return env
+
+
+def spin_until(executor, condition, timeout=60.0, max_iterations=2_000_000):
+    """spin_once until ``condition()``; False when the wall time or iterations run out."""
+    deadline = time.monotonic() + timeout
+    for _ in range(max_iterations):
+        if condition():
+            return True
+        if time.monotonic() > deadline:
+            return False
+        executor.spin_once(timeout_sec=0.05)
+    return condition()
+
+
+def free_port():
+    """A TCP port on 127.0.0.1 that was free a moment ago."""
+    with socket.socket() as probe:
+        probe.bind(('127.0.0.1', 0))
+        return probe.getsockname()[1]
 
 
 class InProcessGraph:
-    """The three real node classes and the launcher's observer in one executor.
+    """The real node classes and the launcher's observer in one executor.
 
     A fresh Context per graph (own domain id), nodes built with ``context=`` and
     ``parameter_overrides=`` (from the YAML through the core's loader, or with
     ``params_file`` through rcl's own ``--params-file``), a SingleThreadedExecutor and bounded
-    ``spin_once`` loops.
+    ``spin_once`` loops. Each node gets what the launcher would set for a graph of ``nodes``
+    run with ``settings`` (:mod:`wmr_dualloop.tools.graph`; default: lockstep on simulated
+    time, the nodes' own durations), then ``extra`` and ``remaps`` (node -> values, -> ``-r``
+    arguments).
     """
 
-    def __init__(self, config=CONFIG, *, extra=None, namespace=None, params_file=False,
-                 nodes=('lmpc', 'force_controller', 'plant_sim'), remaps=None):
+    def __init__(self, config=CONFIG, *, settings=None, extra=None, namespace=None,
+                 params_file=False, nodes=('lmpc', 'force_controller', 'plant_sim'),
+                 remaps=None):
         import rclpy
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
 
+        from wmr_dualloop.core.config import load_experiment_config
         from wmr_dualloop.nodes.parameters import overrides_from_file
+        from wmr_dualloop.tools import graph
         from wmr_dualloop.tools.observer import make_observer
         os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+        loaded = load_experiment_config(config)
+        settings = settings or graph.RunSettings(duration=0.0)
+        sections = graph.node_overrides(settings, loaded, {}, nodes)
         self.context = Context()
         args = ['--ros-args', '--params-file', config] if params_file else None
         rclpy.init(context=self.context, args=args, domain_id=unique_domain_id())
@@ -49,20 +85,11 @@ class InProcessGraph:
         self.nodes = {}
         try:
             classes = _node_classes()
-            relayed = 'link' in nodes
             for name in nodes:
-                values = {'mode': 'lockstep'}
-                node_remaps = list((remaps or {}).get(name, []))
-                if name != 'plant_sim':
-                    values['use_sim_time'] = True
-                else:   # the other nodes and the observer
-                    values['wait_for_subscribers'] = len(nodes)
-                    values['wait_for_drivers'] = int('force_controller' in nodes)
-                if name == 'force_controller' and relayed:
-                    values['lockstep_sync'] = 'every'
-                    node_remaps += ['-r', 'desired_plan:=link/desired_plan',
-                                    '-r', 'desired_velocity:=link/desired_velocity']
+                values = dict(sections[f'/**/{name}']['ros__parameters'])
                 values.update((extra or {}).get(name, {}))
+                node_remaps = [*graph.node_remaps(name, nodes, loaded),
+                               *(remaps or {}).get(name, [])]
                 overrides = overrides_from_file(None if params_file else config, name, values)
                 node = classes[name](context=self.context, namespace=namespace,
                                      parameter_overrides=overrides,
@@ -77,15 +104,8 @@ class InProcessGraph:
             raise
 
     def spin_until(self, condition, timeout=60.0, max_iterations=2_000_000):
-        """spin_once until ``condition()``; False when the wall time or iterations run out."""
-        deadline = time.monotonic() + timeout
-        for _ in range(max_iterations):
-            if condition():
-                return True
-            if time.monotonic() > deadline:
-                return False
-            self.executor.spin_once(timeout_sec=0.05)
-        return condition()
+        """:func:`spin_until` on the graph's executor."""
+        return spin_until(self.executor, condition, timeout, max_iterations)
 
     def run(self, duration, timeout=120.0):
         """Spin until the plant has answered ``duration`` s and the observer has it all."""

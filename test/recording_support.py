@@ -6,7 +6,6 @@ the wire bytes of messages and the messages of a headless run.
 
 import contextlib
 import os
-import time
 
 import rclpy
 from builtin_interfaces.msg import Time
@@ -20,6 +19,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
+from conftest import spin_until, unique_domain_id
 from wmr_dualloop.recording import GRAPH_TOPICS
 
 TYPES = {
@@ -89,19 +89,14 @@ def sample_message(topic, k):
     return msg
 
 
-def ros_env(domain_id):
-    """Return this process's environment on ROS domain ``domain_id``, on this host only."""
-    env = dict(os.environ)
-    env.update(ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
-    return env
-
-
 @contextlib.contextmanager
-def ros_context(domain_id):
-    """Yield a fresh initialised :class:`Context` on ``domain_id``, with an executor."""
+def ros_context(domain_id=None):
+    """Yield a fresh initialised :class:`Context` on ``domain_id`` (default: one of its own),
+    with an executor."""
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     context = Context()
-    rclpy.init(context=context, domain_id=domain_id)
+    rclpy.init(context=context,
+               domain_id=unique_domain_id() if domain_id is None else domain_id)
     executor = SingleThreadedExecutor(context=context)
     try:
         yield context, executor
@@ -110,17 +105,7 @@ def ros_context(domain_id):
         rclpy.try_shutdown(context=context)
 
 
-def spin_until(executor, predicate, timeout):
-    """Spin ``executor`` until ``predicate()`` holds; return whether it did in time."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        executor.spin_once(timeout_sec=0.02)
-    return predicate()
-
-
-def wire_bytes(messages, domain_id, timeout=20.0, batch=2000):
+def wire_bytes(messages, timeout=20.0, batch=2000):
     """Return the CDR bytes of ``messages`` as a raw subscriber receives them.
 
     ``messages`` is a list of ``(relative topic, msg)``, published and taken through the
@@ -133,7 +118,7 @@ def wire_bytes(messages, domain_id, timeout=20.0, batch=2000):
     from rclpy.qos import QoSProfile
     topics = sorted({t for t, _ in messages})
     received = {t: [] for t in topics}
-    with ros_context(domain_id) as (context, executor):
+    with ros_context() as (context, executor):
         node = Node('wire_bytes', context=context)
         executor.add_node(node)
         qos = QoSProfile(depth=min(batch, len(messages)) + 1)
@@ -232,13 +217,13 @@ def trace_messages(trace):
     return out
 
 
-def write_recording(path, messages, domain_id, metadata=None, namespace=''):
+def write_recording(path, messages, metadata=None, namespace=''):
     """Record ``messages`` (``(relative topic, msg)``) to ``path`` with :class:`Recorder`.
 
     The bytes are those received from the middleware; log times are 100 us apart.
     """
     from wmr_dualloop.recording.writer import Recorder
-    data = wire_bytes(messages, domain_id)
+    data = wire_bytes(messages)
     record = {'namespace': namespace, **(metadata or {})}
     with Recorder(path, metadata=record) as recorder:
         for topic in dict.fromkeys(t for t, _ in messages):

@@ -14,8 +14,9 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from recorder_process import start_recorder_process, stop_recorder_process, wait_for_recorder
-from recording_support import (TYPES, ros_context, ros_env, sample_message, spin_until,
-                               trace_messages, write_recording)
+from conftest import domain_env, spin_until, unique_domain_id
+from recording_support import (TYPES, ros_context, sample_message, trace_messages,
+                               write_recording)
 
 from wmr_dualloop.core.config import load_experiment_config
 from wmr_dualloop.core.metrics import compute_metrics
@@ -58,7 +59,7 @@ def run60(tmp_path_factory):
     config = load_experiment_config(PAPER)
     trace = run_experiment(config, 60.0)
     path = tmp_path_factory.mktemp('analyze') / 'lmpc.mcap'
-    write_recording(path, trace_messages(trace), 170, {'config_yaml': paper_text()})
+    write_recording(path, trace_messages(trace), {'config_yaml': paper_text()})
     return path, trace
 
 
@@ -69,7 +70,7 @@ def test_analysis_of_a_recording_equals_the_metrics_of_the_same_messages_live(tm
     messages = trace_messages(run_experiment(config, 6.0))
     live = TraceBuilder(pulse_window=None)
     path = tmp_path / 'live.mcap'
-    with ros_context(171) as (context, executor):
+    with ros_context() as (context, executor):
         source = Node('plant_sim', namespace='/analysis_test', context=context)
         publishers = {}
         for topic in dict.fromkeys(t for t, _ in messages):
@@ -140,7 +141,7 @@ def test_several_runs_are_overlaid_and_tabulated_by_file(run60, tmp_path):
     config = load_experiment_config(PAPER, {'lmpc': {'controller': 'mpc'}})
     other = tmp_path / 'mpc.mcap'
     # recorded in a namespace, without its configuration
-    write_recording(other, trace_messages(run_experiment(config, 20.0)), 172,
+    write_recording(other, trace_messages(run_experiment(config, 20.0)),
                     namespace='/robot2')
     result = cli(path, other, '--out', tmp_path / 'figs', '--json', tmp_path / 'm.json')
     assert result.returncode == 0, result.stderr
@@ -157,7 +158,7 @@ def test_several_runs_are_overlaid_and_tabulated_by_file(run60, tmp_path):
 def test_without_a_configuration_fig17_is_skipped_with_a_note(tmp_path):
     config = load_experiment_config(PAPER)
     path = tmp_path / 'bare.mcap'
-    write_recording(path, trace_messages(run_experiment(config, 2.0)), 173)
+    write_recording(path, trace_messages(run_experiment(config, 2.0)))
     result = cli(path, '--out', tmp_path / 'figs')
     assert result.returncode == 0, result.stderr
     assert 'Fig. 17' in result.stdout
@@ -173,7 +174,7 @@ def test_rows_a_node_never_published_are_left_out_with_a_note(tmp_path, capsys):
     down = [i for i, (topic, msg) in enumerate(messages) if topic == 'reference'
             and 0.5 < msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9 < 0.8]
     path = tmp_path / 'gap.mcap'
-    write_recording(path, [m for i, m in enumerate(messages) if i not in set(down)], 177)
+    write_recording(path, [m for i, m in enumerate(messages) if i not in set(down)])
     run = analyse(path)
     assert len(down) == 29
     assert run.trace.time.size == 201 - 29 and run.metrics['sim_time_s'] == pytest.approx(2.0)
@@ -184,7 +185,7 @@ def test_the_recorded_configuration_and_its_overrides_are_used(tmp_path):
     config = load_experiment_config(PAPER)
     path = tmp_path / 'overridden.mcap'
     overrides = {'lmpc': {'controller': 'mpc', 'lmpc': {'v_max': 0.7}}}
-    write_recording(path, trace_messages(run_experiment(config, 1.0)), 177,
+    write_recording(path, trace_messages(run_experiment(config, 1.0)),
                     {'config_yaml': paper_text(), 'config_overrides': json.dumps(overrides)})
     run = analyse(str(path))
     assert run.config.motion.controller == 'mpc'
@@ -206,7 +207,7 @@ def bad_input(tmp_path, kind):
     full = tmp_path / 'full.mcap'
     messages = [(t, sample_message(t, k)) for k in range(30)
                 for t in ('odom', 'reference', 'wheel_torques')]
-    write_recording(full, messages, 174)
+    write_recording(full, messages)
     if kind == 'missing-topic':
         return full, 'missing topic(s) /smoothed_command, /velocity_estimate'
     path = tmp_path / 'truncated.mcap'
@@ -237,7 +238,7 @@ def test_recover_cli_on_bad_input_is_one_line(tmp_path, capsys):
 def test_an_unfinished_file_analyses_after_recover(tmp_path):
     config = load_experiment_config(PAPER)
     full = tmp_path / 'full.mcap'
-    write_recording(full, trace_messages(run_experiment(config, 3.0)), 175,
+    write_recording(full, trace_messages(run_experiment(config, 3.0)),
                     {'config_yaml': paper_text()})
     with open(full, 'rb') as stream:
         last = make_reader(stream).get_summary().chunk_indexes[-1]
@@ -248,7 +249,7 @@ def test_an_unfinished_file_analyses_after_recover(tmp_path):
     assert main(['--recover', str(cut), str(tmp_path / 'fixed.mcap')]) == 0
     run = analyse(str(tmp_path / 'fixed.mcap'))
     assert run.metrics['sim_time_s'] == 3.0 and run.config is not None
-    env = ros_env(175)
+    env = domain_env(unique_domain_id())
     assert cli(tmp_path / 'fixed.mcap', env=env).returncode == 0
 
 
@@ -269,8 +270,8 @@ HELP = launcher_help()
 def test_a_launched_lockstep_run_analyses_to_the_metrics_the_launcher_printed(tmp_path):
     """With ``wmr-launch --record`` once it has it; until then the recorder is started
     beside the launcher the way ``--record`` does it (test/recorder_process.py)."""
-    domain, path = 176, tmp_path / 'run.mcap'
-    env = ros_env(domain)
+    domain, path = unique_domain_id(), tmp_path / 'run.mcap'
+    env = domain_env(domain)
     command = [sys.executable, '-m', 'wmr_dualloop.tools.launch', '--config', PAPER,
                '--duration', '6', '--json', str(tmp_path / 'live.json')]
     if '--record' in HELP:

@@ -89,7 +89,14 @@ def test_graph_bench_lockstep_equals_headless_and_its_percentiles_are_ordered(ro
     for key in ('jitter_ms', 'latency_ms', 'odom_jitter_ms'):
         figures = results[key]
         assert figures['p50'] <= figures['p99'] <= figures['max'], key
-    assert results['late_torques'] >= 0
-    assert results['lockstep_wall_s'] > 0 and results['realtime_wall_s'] > 0
+    # A count of the plant's status rows, at most one per odometry of the 2 s run (T = 10 ms).
+    assert isinstance(results['late_torques'], int) and 0 <= results['late_torques'] <= 201
+    # The realtime factor is the simulated 2 s over the run's wall time; a realtime run
+    # cannot run ahead of the clock (it may fall behind under load).
+    assert results['lockstep_realtime_factor'] == pytest.approx(
+        2.0 / results['lockstep_wall_s'], rel=0.01)
+    assert results['realtime_realtime_factor'] == pytest.approx(
+        2.0 / results['realtime_wall_s'], rel=0.01)
+    assert results['realtime_realtime_factor'] < 1.05
     assert math.isnan(results['rms_position_error_m']['lockstep'])   # 2 s: before the window
     assert 'lockstep_realtime_factor' in graph_bench.format_bench(results)

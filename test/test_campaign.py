@@ -12,6 +12,7 @@ import time
 import pyarrow.parquet as pq
 import pytest
 import yaml
+from conftest import free_port
 
 from wmr_dualloop.campaign.spec import load_campaign
 from wmr_dualloop.campaign.summary import metric_names
@@ -45,12 +46,6 @@ def read_rows(out):
 def read_summary(out):
     with open(os.path.join(out, 'summary.json'), encoding='utf-8') as stream:
         return json.load(stream)
-
-
-def free_port():
-    with socket.socket() as sock:
-        sock.bind(('127.0.0.1', 0))
-        return sock.getsockname()[1]
 
 
 def test_a_seed_draws_the_same_parameters_for_every_controller_and_the_keys_are_stable():
@@ -147,7 +142,8 @@ def test_the_smoke_campaign_on_two_local_workers_writes_table_summary_and_figure
     assert len(rows) == 8 and all(r['status'] == 'ok' and not r['failed'] for r in rows)
     assert set(metric_names()) | {'run_wall_time_s', 'run_cpu_time_s', 'host', 'pid',
                                   'worker'} <= set(rows[0])
-    assert all(r['pid'] != os.getpid() and r['run_wall_time_s'] > 0 for r in rows)
+    # Every run ran the spec's 12 s of simulated time, in a worker's process.
+    assert all(r['pid'] != os.getpid() and r['sim_time_s'] == pytest.approx(12.0) for r in rows)
     assert len({r['pid'] for r in rows}) <= 2
     summary = read_summary(out)
     assert [(c['family'], c['controller'], c['runs']) for c in summary['cells']] == [

@@ -12,7 +12,7 @@ from wmr_dualloop.core.errors import ConfigError
 MASS, INERTIA = 4.0, 2.5   # paper's m [kg] and J [kg·m²]
 
 
-def paper():
+def paper_disturbance():
     return Disturbance(DisturbanceConfig(), MASS, INERTIA)
 
 
@@ -24,14 +24,14 @@ def noisy(seed=0, std=(1.0, 2.0)):
 
 
 def test_paper_sinusoid_on_both_channels():
-    force = paper().generalised_force(np.array([0.0, math.pi, 2 * math.pi, 10.0]))
+    force = paper_disturbance().generalised_force(np.array([0.0, math.pi, 2 * math.pi, 10.0]))
     expected = [10.0, 8.0, -10.0, 8 * math.sin(5.0) + 10 * math.cos(5.0)]
     np.testing.assert_allclose(force[:, 0], expected, atol=1e-12)
     np.testing.assert_allclose(force[:, 1], expected, atol=1e-12)
 
 
 def test_paper_pulse_peaks_at_30_s_on_the_angular_channel_only():
-    disturbance = paper()
+    disturbance = paper_disturbance()
     sinusoid = 8 * math.sin(15.0) + 10 * math.cos(15.0)
     force = disturbance.generalised_force(30.0)
     assert force.shape == (2,)
@@ -61,7 +61,7 @@ def test_channels_and_bias():
 
 
 def test_acceleration_is_minus_force_over_mass_and_inertia():
-    disturbance = paper()
+    disturbance = paper_disturbance()
     t = np.linspace(0.0, 60.0, 21)
     force, acceleration = disturbance.generalised_force(t), disturbance.acceleration(t)
     assert acceleration.shape == (21, 2)

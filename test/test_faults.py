@@ -42,7 +42,14 @@ def test_rest_distance_and_recovery_are_measured_from_the_last_message():
     figures = measure(run, config, 30.0, silenced=11.8, back=20.0, end=20.0)
     assert figures['peak_error_m'] == pytest.approx(0.8, abs=1e-6)
     assert figures['rest_after_s'] == pytest.approx(2.2)
-    assert 0.1 < figures['moved_m'] < 20.0
+    # Moved from the last message (11.8 s) to rest (14.0 s): the reference's arc, its x
+    # velocity plus the 0.1 m/s of falling behind after 12 s, integrated on a fine grid.
+    fine = np.linspace(11.8, 14.0, 22001)
+    ref = make_trajectory(config.trajectory).sample(fine)
+    vx = ref.v * np.cos(ref.theta) + np.where(fine >= 12.0, 0.1, 0.0)
+    speed = np.hypot(vx, ref.v * np.sin(ref.theta))
+    arc = float(np.sum(0.5 * (speed[1:] + speed[:-1]) * np.diff(fine)))
+    assert figures['moved_m'] == pytest.approx(arc, rel=1e-4)
     assert figures['tracking_after_s'] == pytest.approx(0.8 - 0.01, abs=0.011)  # below 10 mm
     assert figures['max_abs_torque_nm'] == 3.0 and figures['missing'] == {}
     assert figures['peak_speed'] == [0.5, 0.5]

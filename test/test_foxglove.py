@@ -9,7 +9,7 @@ import socket
 import time
 
 import pytest
-from conftest import CONFIG, InProcessGraph, unique_domain_id
+from conftest import CONFIG, free_port, InProcessGraph
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
 from mcap.reader import make_reader
@@ -34,12 +34,6 @@ pytestmark = pytest.mark.ros
 
 WATCHED = ('/odom', '/desired_velocity', '/wheel_torques', '/predicted_path', '/diagnostics')
 EXACT = ('/odom', '/desired_velocity', '/wheel_torques', '/predicted_path')
-
-
-def free_port():
-    with socket.socket() as probe:
-        probe.bind(('127.0.0.1', 0))
-        return probe.getsockname()[1]
 
 
 def connect(port, timeout=30.0):
@@ -115,8 +109,7 @@ def test_server_sends_the_bytes_with_the_recordings_schema_and_latches():
     abrupt disconnect leave the server serving the others."""
     odom = [sample_message('odom', k) for k in range(5)]
     path = sample_message('reference_path', 7)
-    data = wire_bytes([('odom', m) for m in odom] + [('reference_path', path)],
-                      unique_domain_id())
+    data = wire_bytes([('odom', m) for m in odom] + [('reference_path', path)])
     server = LiveServer(BridgeSettings(port=0), 'test')
     try:
         server.advertise('/odom', 'nav_msgs/msg/Odometry')

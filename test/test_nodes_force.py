@@ -9,14 +9,16 @@ import pytest
 from conftest import InProcessGraph
 from wmr_dualloop.core.grid import seconds_to_ns
 from wmr_dualloop.nodes import qos, set_stamp
+from wmr_dualloop.tools.graph import RunSettings
 
 pytestmark = pytest.mark.ros
+ON_THE_SYSTEM_CLOCK = RunSettings(mode='realtime', duration=0.0, clock='system')
 
 
 def _force_graph(plan_wait):
     """The force controller alone in realtime mode on the wall clock."""
-    return InProcessGraph(nodes=('force_controller',), extra={'force_controller': {
-        'mode': 'realtime', 'plan_wait': plan_wait, 'use_sim_time': False}})
+    return InProcessGraph(nodes=('force_controller',), settings=ON_THE_SYSTEM_CLOCK,
+                          extra={'force_controller': {'plan_wait': plan_wait}})
 
 
 @pytest.fixture
@@ -169,6 +171,15 @@ def test_the_realtime_plant_stops_applying_torques_that_stop_coming():
         publisher = graph.observer.create_publisher(JointState, 'wheel_torques', qos('command'))
         assert graph.spin_until(lambda: plant.step_index is not None
                                 and publisher.get_subscription_count() > 0, timeout=10)
+        drive = plant._drive
+        steps = []      # (stamp of the step, newest torques' stamp, braking) [ns]
+
+        def recorded_drive():
+            torques = drive()
+            steps.append((plant._stamp(plant.step_index), plant._newest_ns,
+                          plant.drive.braking))
+            return torques
+        plant._drive = recorded_drive
 
         def answer(seconds):
             """Answer every odometry for ``seconds``; the last stamp answered [s]."""
@@ -181,12 +192,15 @@ def test_the_realtime_plant_stops_applying_torques_that_stop_coming():
                 publisher.publish(msg)
                 graph.spin_until(lambda: False, timeout=0.005)
             return stamp
-        last = answer(0.3)
+        answer(0.3)
         assert not plant.drive.braking
         np.testing.assert_array_equal(plant._applied, [2.0, 1.0])
         assert graph.spin_until(lambda: plant.drive.braking, timeout=2.0)
-        braking_at = plant.step_index * plant.period
-        assert 0.1 < braking_at - last <= 0.1 + 0.15      # torque_timeout, scheduler slack
+        # In simulated time, whatever the scheduler did: the first step more than the
+        # torque_timeout (0.1 s) past the newest torques' stamp brakes, one period after it.
+        released = max(i for i, step in enumerate(steps) if not step[2])
+        onset, newest, _ = steps[released + 1]
+        assert onset - newest == seconds_to_ns(0.11)
         assert np.all(np.sign(plant._applied) != np.sign([2.0, 1.0]))   # against the motion
         answer(0.1)
         assert not plant.drive.braking
@@ -221,9 +235,8 @@ def test_the_outer_loop_stops_commanding_motion_when_the_odometry_goes_stale():
 
     from wmr_dualloop.interfaces import LMPC_STATUS_FIELDS, REASON_CODES
     from wmr_dualloop.nodes import stamp_ns
-    graph = InProcessGraph(nodes=('lmpc',), extra={'lmpc': {
-        'mode': 'realtime', 'use_sim_time': False, 'odometry_timeout': 0.3,
-        'inner_timeout': 0.0}})
+    graph = InProcessGraph(nodes=('lmpc',), settings=ON_THE_SYSTEM_CLOCK, extra={'lmpc': {
+        'odometry_timeout': 0.3, 'inner_timeout': 0.0}})
     try:
         lmpc = graph.nodes['lmpc']
         odom = graph.observer.create_publisher(Odometry, 'odom', qos('state'))

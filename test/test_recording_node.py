@@ -17,7 +17,8 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from recorder_process import (RecorderProcessError, start_recorder_process,
                               stop_recorder_process, wait_for_recorder)
-from recording_support import TYPES, ros_context, ros_env, sample_message, spin_until
+from conftest import domain_env, spin_until, unique_domain_id
+from recording_support import TYPES, ros_context, sample_message
 from rosbags.highlevel import AnyReader
 
 from wmr_dualloop.nodes.recorder_node import RecorderNode, TopicRecorder, run_metadata
@@ -49,7 +50,7 @@ def recorder_node(context, path, namespace=None, **parameters):
 
 def test_in_process_recording_is_the_published_messages_with_their_qos(tmp_path):
     path = tmp_path / 'run.mcap'
-    with ros_context(160) as (context, executor):
+    with ros_context() as (context, executor):
         source = Node('source', namespace='/robot1', context=context)
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         path_pub = source.create_publisher(TYPES['nav_msgs/msg/Path'], 'reference_path',
@@ -106,7 +107,7 @@ def test_topic_recorder_records_what_a_node_already_receives(tmp_path):
     """The launcher's wiring: its observer feeds the topics it subscribes, the recorder
     subscribes the others on the same node."""
     path = tmp_path / 'tap.mcap'
-    with ros_context(168) as (context, executor):
+    with ros_context() as (context, executor):
         source = Node('source', namespace=NS, context=context)
         odom = source.create_publisher(TYPES['nav_msgs/msg/Odometry'], 'odom', 100)
         clock = source.create_publisher(TYPES['rosgraph_msgs/msg/Clock'], '/clock', QoSProfile(
@@ -141,7 +142,7 @@ def test_topic_recorder_records_what_a_node_already_receives(tmp_path):
 
 
 def test_parameters_are_validated(tmp_path):
-    with ros_context(161) as (context, _):
+    with ros_context() as (context, _):
         with pytest.raises(Exception, match='output'):
             RecorderNode(context=context)
         with pytest.raises(Exception, match='flush_period'):
@@ -177,10 +178,10 @@ def publish_for(seconds, rate, domain_id, topics=('odom', 'wheel_torques'), name
 
 @pytest.mark.parametrize('how', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
 def test_a_clean_stop_finishes_the_file(tmp_path, how):
-    domain = 162 + (how == signal.SIGTERM)
+    domain = unique_domain_id()
     path = tmp_path / 'clean.mcap'
     process = start_recorder_process(path, topics=['odom', 'wheel_torques'], namespace=NS,
-                                     env=ros_env(domain))
+                                     env=domain_env(domain))
     try:
         sent = publish_for(1.0, 100, domain)
         time.sleep(0.3)
@@ -197,17 +198,17 @@ def test_end_of_duration_finishes_the_file(tmp_path):
     process = subprocess.Popen(
         [sys.executable, '-m', 'wmr_dualloop.nodes.recorder_node', '--ros-args',
          '-p', f'output:={path}', '-p', 'duration:=1.5', '-r', f'__ns:={NS}'],
-        env=ros_env(164))
+        env=domain_env(unique_domain_id()))
     assert process.wait(30) == 0
     summary, _, _ = summary_of(path)
     assert summary.statistics.message_count == 0
 
 
 def test_sigkill_then_recover_keeps_all_but_the_last_second(tmp_path):
-    domain = 165
+    domain = unique_domain_id()
     broken, fixed = tmp_path / 'broken.mcap', tmp_path / 'fixed.mcap'
     process = start_recorder_process(broken, topics=['odom', 'wheel_torques'], namespace=NS,
-                                     env=ros_env(domain))
+                                     env=domain_env(domain))
     try:
         sent = publish_for(3.0, 100, domain)
         killed_at = time.monotonic()
@@ -223,7 +224,7 @@ def test_sigkill_then_recover_keeps_all_but_the_last_second(tmp_path):
             list(reader.messages())
     result = subprocess.run(
         [sys.executable, '-m', 'wmr_dualloop.tools.analyze', '--recover', str(broken),
-         str(fixed)], capture_output=True, text=True, env=ros_env(domain), timeout=60)
+         str(fixed)], capture_output=True, text=True, env=domain_env(domain), timeout=60)
     assert result.returncode == 0, result.stderr
     summary, messages, _ = summary_of(fixed)
     assert len(sent) >= 500
@@ -240,9 +241,10 @@ def test_sigkill_then_recover_keeps_all_but_the_last_second(tmp_path):
 def test_launcher_helpers_start_wait_for_and_stop_a_namespaced_recorder(tmp_path):
     path = tmp_path / 'stopped.mcap'
     note = 'a, "b": c = d'
+    domain = unique_domain_id()
     process = start_recorder_process(path, namespace='/robot3', config=PAPER,
-                                     metadata={'note': note}, env=ros_env(166))
-    with ros_context(166) as (context, executor):
+                                     metadata={'note': note}, env=domain_env(domain))
+    with ros_context(domain) as (context, executor):
         node = Node('launcher', namespace='/robot3', context=context)
         executor.add_node(node)
         wait_for_recorder(node, timeout=20.0, process=process)
@@ -262,9 +264,10 @@ def test_launcher_helpers_start_wait_for_and_stop_a_namespaced_recorder(tmp_path
 
 
 def test_wait_for_recorder_reports_a_recorder_that_died(tmp_path):
-    process = start_recorder_process(tmp_path / 'no' / 'dir' / 'x.mcap', env=ros_env(167),
-                                     stderr=subprocess.PIPE)
-    with ros_context(167) as (context, _):
+    domain = unique_domain_id()
+    process = start_recorder_process(tmp_path / 'no' / 'dir' / 'x.mcap',
+                                     env=domain_env(domain), stderr=subprocess.PIPE)
+    with ros_context(domain) as (context, _):
         node = Node('launcher', context=context)
         with pytest.raises(RecorderProcessError, match='exited with code 2'):
             wait_for_recorder(node, timeout=20.0, process=process)

@@ -2,7 +2,7 @@
 rosbags, and rclpy's deserialisation of the stored bytes."""
 
 import os
-import time
+import types
 from pathlib import Path
 
 import pytest
@@ -17,6 +17,7 @@ from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import Reader as RosbagsReader
 
 from wmr_dualloop.recording import GRAPH_TOPICS, schema
+from wmr_dualloop.recording import writer as writer_module
 from wmr_dualloop.recording.writer import Recorder, RecordingError
 
 QOS = [{'history': 'keep_last', 'depth': 7, 'reliability': 'reliable',
@@ -25,9 +26,6 @@ QOS = [{'history': 'keep_last', 'depth': 7, 'reliability': 'reliable',
         'liveliness_lease_duration': {'sec': 0, 'nsec': 0},
         'avoid_ros_namespace_conventions': False}]
 PER_TOPIC = 20
-
-
-DOMAIN = 150
 
 
 def write_sample(path, **kwargs):
@@ -39,7 +37,7 @@ def write_sample(path, **kwargs):
     with Recorder(path, **kwargs) as recorder:
         for topic, (type_name, _) in GRAPH_TOPICS.items():
             recorder.add_topic('/' + topic.lstrip('/'), type_name, QOS)
-        for i, ((topic, msg), data) in enumerate(zip(messages, wire_bytes(messages, DOMAIN))):
+        for i, ((topic, msg), data) in enumerate(zip(messages, wire_bytes(messages))):
             name = '/' + topic.lstrip('/')
             log, publish = 10 ** 9 + 10 ** 6 * i, 10 ** 9 + 10 ** 6 * i - 1000
             recorder.write(name, data, log, publish, sequence=i + 1)
@@ -126,27 +124,41 @@ def test_rosbags_reads_the_file(sample):
             {w[0]: PER_TOPIC for w in written}
 
 
-def test_chunks_end_on_time_so_a_killed_writer_loses_at_most_the_flush_period(tmp_path):
+def test_chunks_end_on_time_so_a_killed_writer_loses_at_most_the_flush_period(
+        tmp_path, monkeypatch):
+    now = [100.0]    # the writer's monotonic clock [s], stepped by the test
+    monkeypatch.setattr(writer_module, 'time', types.SimpleNamespace(monotonic=lambda: now[0]))
     path = tmp_path / 'live.mcap'
     recorder = Recorder(path, flush_period=0.05)
     recorder.add_topic('/odom', 'nav_msgs/msg/Odometry', QOS)
     data = serialize_message(sample_message('odom', 1))
+
+    def on_disk():
+        """The log times of the messages in the file, as a SIGKILL would leave it."""
+        with open(path, 'rb') as stream:
+            times = []
+            try:
+                for record in StreamReader(stream).records:
+                    if type(record).__name__ == 'Message':
+                        times.append(record.log_time)
+            except Exception:                 # noqa: BLE001 (ends without footer)
+                pass
+        return times
+
     recorder.write('/odom', data, 1)
-    time.sleep(0.06)
-    recorder.write('/odom', data, 2)          # older than flush_period: the chunk ends
-    recorder.write('/odom', data, 3)          # still in memory
-    time.sleep(0.06)
-    recorder.maybe_flush()                    # what the node's timer calls
-    with open(path, 'rb') as stream:          # the file as a SIGKILL would leave it
-        records = StreamReader(stream).records
-        times = []
-        try:
-            for record in records:
-                if type(record).__name__ == 'Message':
-                    times.append(record.log_time)
-        except Exception:                     # noqa: BLE001 (ends without footer)
-            pass
-    assert times == [1, 2, 3]
+    now[0] += 0.044
+    recorder.write('/odom', data, 2)          # the chunk is 44 ms old: kept in memory
+    assert on_disk() == []
+    now[0] += 0.002
+    recorder.write('/odom', data, 3)          # 46 ms >= 0.9 flush_period: the chunk ends
+    recorder.write('/odom', data, 4)          # a new chunk, in memory
+    assert on_disk() == [1, 2, 3]
+    now[0] += 0.044
+    recorder.maybe_flush()                    # what the node's timer calls: not yet due
+    assert on_disk() == [1, 2, 3]
+    now[0] += 0.002
+    recorder.maybe_flush()
+    assert on_disk() == [1, 2, 3, 4]
     recorder.close()
 
 

@@ -91,7 +91,8 @@ def test_a_solve_stalled_by_the_scheduler_is_late_in_real_time_only(clock):
         return solve(*args)
     motion.predictor.solve = stalled
     second = motion.step(0.2, pose + 0.01)
-    assert second.solve_time < 0.03 < second.step_time    # the solve itself was quick
+    # The stall is outside the solve: the step's time holds it, the solve's own time does not.
+    assert second.step_time - second.solve_time >= 0.059
     assert (second.reason == 'overrun') == (clock == 'wall')
     assert motion.overruns == (clock == 'wall')
 

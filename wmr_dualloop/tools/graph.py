@@ -47,6 +47,7 @@ def node_overrides(settings, config, overrides, nodes):
     """
     velocity = config.scenario.robot == 'velocity'
     subscribers = 1 + sum(n in nodes for n in ('lmpc', 'force_controller', 'link'))
+    drivers = int(('lmpc' if velocity else 'force_controller') in nodes)
     duration = float(settings.duration)
     sim_time = settings.clock == 'sim'
     own = {
@@ -60,7 +61,7 @@ def node_overrides(settings, config, overrides, nodes):
                              **({'lockstep_sync': 'every'} if 'link' in nodes else {})},
         'link': {'mode': settings.mode, 'use_sim_time': sim_time},
         'plant_sim': {'mode': settings.mode, 'duration': duration,
-                      'wait_for_subscribers': subscribers, 'wait_for_drivers': 1,
+                      'wait_for_subscribers': subscribers, 'wait_for_drivers': drivers,
                       'realtime_factor': float(settings.realtime_factor),
                       **({} if sim_time else {'stamps': 'system', 'publish_clock': False})},
     }
