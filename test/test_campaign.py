@@ -1,6 +1,7 @@
 """wmr-campaign: the spec and its checks, a smoke campaign on 2 local workers, a failing run,
 resuming after an interruption, and a campaign on a scheduler and a worker started apart."""
 
+import dataclasses
 import json
 import os
 import signal
@@ -14,9 +15,14 @@ import pytest
 import yaml
 from conftest import free_port
 
-from wmr_dualloop.campaign.spec import load_campaign
+from wmr_dualloop.campaign import spec as campaign_spec
+from wmr_dualloop.campaign import store as campaign_store
+from wmr_dualloop.campaign.spec import changed_parameters, load_campaign, run_key
+from wmr_dualloop.campaign.store import RESULTS_VERSION, RunStore
 from wmr_dualloop.campaign.summary import metric_names
-from wmr_dualloop.core.config import load_experiment_config
+from wmr_dualloop.core.config import ExperimentConfig, load_experiment_config
+from wmr_dualloop.core.lmpc import LmpcConfig
+from wmr_dualloop.core.validation import spec
 from wmr_dualloop.core.errors import ConfigError
 from wmr_dualloop.core.metrics import compute_metrics
 from wmr_dualloop.core.simulation import run_experiment
@@ -57,6 +63,59 @@ def test_a_seed_draws_the_same_parameters_for_every_controller_and_the_keys_are_
     assert all(0.8 * 4.0 <= m <= 1.2 * 4.0 for m in mass.values())
     assert len({r.key for r in campaign.runs}) == len(campaign.runs) == 8
     assert [r.key for r in load_campaign(SMOKE).runs] == [r.key for r in campaign.runs]
+
+
+def _widened(cls, name, field):
+    """``cls`` with one more field, as a later version of the code would have it."""
+    return dataclasses.make_dataclass(cls.__name__, [(name, float, field)], bases=(cls,),
+                                      frozen=True)
+
+
+def _as(cls, instance, **values):
+    return cls(**{f.name: getattr(instance, f.name) for f in dataclasses.fields(instance)},
+               **values)
+
+
+def test_a_run_is_keyed_by_what_it_changes_so_a_parameter_added_at_its_default_keeps_it():
+    config = load_experiment_config(PAPER)
+    key = run_key(config, 3, 60.0)
+    assert changed_parameters(ExperimentConfig()) == {}
+    # A field added at the top and one added deep inside, both at their defaults: same key.
+    Wider = _widened(ExperimentConfig, 'new_gain', dataclasses.field(default=1.0))
+    assert run_key(_as(Wider, config), 3, 60.0) == key
+    WiderLmpc = _widened(LmpcConfig, 'new_weight', spec('a later weight', 0.25, lo=0.0))
+    deeper = dataclasses.replace(config, motion=dataclasses.replace(
+        config.motion, lmpc=_as(WiderLmpc, config.motion.lmpc)))
+    assert run_key(deeper, 3, 60.0) == key
+    # Any value away from its default changes it: the new field's, an old one's, the seed's.
+    assert run_key(_as(Wider, config, new_gain=2.0), 3, 60.0) != key
+    assert changed_parameters(_as(Wider, config, new_gain=2.0))['new_gain'] == 2.0
+    lighter = dataclasses.replace(config, model=dataclasses.replace(config.model, mass=3.9))
+    assert changed_parameters(lighter) == {**changed_parameters(config), 'model.mass': 3.9}
+    assert run_key(lighter, 3, 60.0) != key
+    assert run_key(config, 4, 60.0) != key and run_key(config, 3, 30.0) != key
+
+
+def test_a_results_version_bump_keys_every_run_anew_and_the_store_says_so(
+        tmp_path, capsys, monkeypatch):
+    from wmr_dualloop.tools.campaign import _say_if_outdated
+    config = load_experiment_config(PAPER)
+    key = run_key(config, 0, 60.0)
+    store = RunStore(str(tmp_path / 'runs'))
+    store.put(key, {'status': 'ok'})
+    with open(tmp_path / 'runs' / 'old.json', 'w', encoding='utf-8') as stream:
+        json.dump({'status': 'ok'}, stream)          # a result of before results versions
+    assert store.get(key)['results_version'] == RESULTS_VERSION
+    assert store.other_versions() == {None: 1}
+    monkeypatch.setattr(campaign_spec, 'RESULTS_VERSION', RESULTS_VERSION + 1)
+    monkeypatch.setattr(campaign_store, 'RESULTS_VERSION', RESULTS_VERSION + 1)
+    assert run_key(config, 0, 60.0) != key
+    assert store.other_versions() == {None: 1, RESULTS_VERSION: 1}
+    _say_if_outdated(store)
+    message = capsys.readouterr().err
+    assert f'1 of results version {RESULTS_VERSION}' in message
+    assert '1 written before results carried a version' in message
+    assert 'their runs run again' in message
 
 
 @pytest.mark.parametrize('name', ['paper', pytest.param('robustness', marks=pytest.mark.slow),

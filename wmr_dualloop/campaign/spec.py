@@ -35,13 +35,14 @@ the configuration of every run, so a parameter that does not exist or a drawn va
 range stops the campaign before anything runs, with the loader's own :class:`ConfigError`
 message and the family, controller and seed it came from.
 
-A run is identified by :func:`run_key`, a hash of its full resolved configuration, seed,
-duration and the package version: two runs with the same key are the same run.
+A run is identified by :func:`run_key`, a hash of what its resolved configuration changes
+from the defaults, its seed, its duration and :data:`~.store.RESULTS_VERSION`: two runs with
+the same key are the same run, and a parameter added at its default keeps every key.
 """
 
 import dataclasses
+import functools
 import hashlib
-import importlib.metadata
 import json
 import os
 import typing
@@ -52,11 +53,11 @@ from ..core.config import ExperimentConfig, NODE_CONFIGS, load_experiment_config
     read_parameter_file
 from ..core.errors import ConfigError
 from .distributions import KINDS, parse
+from .store import RESULTS_VERSION
 from .summary import DEFAULT_BOUNDS, metric_names
 
 SECTIONS = ('shared', *NODE_CONFIGS)
 METRICS_START = 10.0    # compute_metrics' window and steady-state peak start here [s]
-VERSION = importlib.metadata.version('wmr_dualloop')
 
 _TOP_KEYS = ('parameter_file', 'duration', 'runs_per_cell', 'first_seed', 'failure',
              'controllers', 'families', 'description')
@@ -93,12 +94,48 @@ class Campaign:
 
 
 def run_key(config, seed, duration):
-    """Hash (hex) of the resolved configuration, the seed, the duration and the package
-    version: a finished run's result is kept under it."""
-    payload = {'config': dataclasses.asdict(config), 'seed': seed, 'duration': duration,
-               'version': VERSION}
+    """Hash (hex) of what ``config`` changes from the defaults, the seed, the duration and
+    the results version: a finished run's result is kept under it."""
+    payload = {'changed': changed_parameters(config), 'seed': seed, 'duration': duration,
+               'results_version': RESULTS_VERSION}
     text = json.dumps(payload, sort_keys=True, separators=(',', ':'))
     return hashlib.sha256(text.encode()).hexdigest()[:24]
+
+
+def changed_parameters(config, default=None):
+    """``{dotted field: value}`` of the fields of the dataclass ``config`` whose value is not
+    ``default``'s (default: the defaults of its class); a field ``default`` lacks (one added
+    since) is compared with its own default."""
+    default = _defaults(type(config)) if default is None else default
+    changed = {}
+    for field in dataclasses.fields(config):
+        value = getattr(config, field.name)
+        base = getattr(default, field.name) if hasattr(default, field.name) \
+            else _field_default(field)
+        if dataclasses.is_dataclass(value):
+            nested = changed_parameters(value, base if dataclasses.is_dataclass(base) else None)
+            changed.update({f'{field.name}.{name}': v for name, v in nested.items()})
+        elif _text(value) != _text(base):
+            changed[field.name] = value
+    return changed
+
+
+@functools.lru_cache(maxsize=None)
+def _defaults(cls):
+    return cls()
+
+
+def _field_default(field):
+    if field.default is not dataclasses.MISSING:
+        return field.default
+    if field.default_factory is not dataclasses.MISSING:
+        return field.default_factory()
+    return dataclasses.MISSING
+
+
+def _text(value):
+    # JSON text: a tuple equals its list, nan its nan
+    return json.dumps(value, sort_keys=True, default=repr)
 
 
 def _mapping(where, value, allowed=None):

@@ -7,9 +7,10 @@ checks it and the configuration of every run, then runs every run headless on Da
 distributed: a local cluster of ``--workers`` processes (default: the machine's cores) or
 the user's scheduler at ``--scheduler``. Writes under ``DIR``:
 
-- ``runs/<key>.json``: each finished run's result, kept under the hash of its configuration,
-  seed, duration and package version; running the same command again resumes an
-  interrupted campaign and never repeats a finished run;
+- ``runs/<key>.json``: each finished run's result, kept under the hash of what its
+  configuration changes from the defaults, its seed, duration and the results version of the
+  code; running the same command again resumes an interrupted campaign and never repeats a
+  finished run (results of another results version are not reused, and it says so);
 - ``runs.parquet``: one row per run (family, controller, seed, drawn parameters, overrides,
   full configuration, status and error, failure criteria met, every metric of
   ``wmr-experiment``, wall time, worker host, process id and address);
@@ -32,7 +33,7 @@ import sys
 from ..campaign import figures
 from ..campaign.runner import dask_client, run_campaign
 from ..campaign.spec import load_campaign
-from ..campaign.store import RunStore, write_parquet
+from ..campaign.store import RESULTS_VERSION, RunStore, write_parquet
 from ..campaign.summary import (annotate, criteria_text, markdown, ranking, ranking_markdown,
                                 summarize)
 from ..core.errors import WmrError
@@ -85,6 +86,7 @@ def main(argv=None):
     print(f'{len(campaign.runs)} runs ({distinct} distinct), {len(campaign.families)} '
           f'families x {len(campaign.controllers)} controllers')
     os.makedirs(args.out, exist_ok=True)
+    _say_if_outdated(RunStore(os.path.join(args.out, 'runs')))
     previous = signal.signal(signal.SIGTERM, _interrupt)
     try:
         with dask_client(args.workers, args.scheduler) as client:
@@ -112,6 +114,18 @@ def main(argv=None):
               f'not run them: {error}); the same command runs them again', file=sys.stderr)
         return 1
     return 0
+
+
+def _say_if_outdated(store):
+    """Say that the store's results of another results version will not be reused."""
+    others = store.other_versions()
+    if others:
+        held = ', '.join(f'{count} of results version {version}' if version is not None
+                         else f'{count} written before results carried a version'
+                         for version, count in sorted(others.items(), key=str))
+        print(f'wmr-campaign: {store.directory} holds results this code does not reuse '
+              f'({held}; this code computes results version {RESULTS_VERSION}): their runs '
+              'run again', file=sys.stderr)
 
 
 if __name__ == '__main__':
