@@ -74,7 +74,7 @@
       stop_deceleration: [0.5, 1.0]
       max_open_loop: 1.2        # [s] N_c h: no longer than the LMPC's constrained rows
     limits:                     # the inner loop's own bounds on what it tracks
-      v_max: 0.8                # as the LMPC's
+      v_max: 0.8                # at least the LMPC's (checked at load)
       omega_max: 1.0
       acceleration: 4.0         # [m/s^2], above what the paper's scenario asks (3)
       angular_acceleration: 10.0   # [rad/s^2] (7.5)

@@ -120,3 +120,20 @@ def test_node_settings_in_a_file_are_validated_not_called_unknown(tmp_path):
     with pytest.raises(ConfigError, match='unknown parameter.*plan_wayt'):
         load_experiment_config(write(tmp_path, 'force_controller:\n  ros__parameters:\n'
                                                '    plan_wayt: 0.1\n'))
+
+
+def test_the_inner_loops_velocity_limits_may_not_be_below_the_lmpcs_bounds():
+    faster = {'lmpc': {'lmpc.v_max': 1.0}}
+    with pytest.raises(ConfigError, match=r'limits\.v_max=0\.8: below lmpc\.v_max=1; .*'
+                                          r'allowed: \[1, 100\]'):
+        load_experiment_config(PAPER, faster)
+    with pytest.raises(ConfigError, match=r'limits\.omega_max=1: below lmpc\.omega_max=1\.5'):
+        load_experiment_config(PAPER, {'lmpc': {'lmpc.omega_max': 1.5}})
+    # Raised together, or the inner loop's above the outer loop's: accepted.
+    both = load_experiment_config(PAPER, {**faster, 'force_controller': {'limits.v_max': 1.0}})
+    assert both.force.limits.v_max == both.motion.lmpc.v_max == 1.0
+    slower = load_experiment_config(PAPER, {'lmpc': {'lmpc.v_max': 0.5}})
+    assert slower.force.limits.v_max == 0.8
+    # A velocity-controlled robot has no inner loop of ours to clamp anything.
+    velocity = load_experiment_config(PAPER, {**faster, 'plant_sim': {'robot': 'velocity'}})
+    assert velocity.motion.lmpc.v_max == 1.0

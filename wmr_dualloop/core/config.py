@@ -99,6 +99,18 @@ class ScenarioConfig(Validated):
                                    lo=-1e3, hi=1e3)
 
 
+def check_inner_limits(limits, lmpc):
+    """Raise ConfigError when the inner loop's velocity limits are below the outer loop's
+    bounds: it would clamp the velocities the LMPC plans, which its prediction assumes the
+    robot follows. Above them they are a looser last authority (a robot's own limits)."""
+    for name in ('v_max', 'omega_max'):
+        inner, outer = getattr(limits, name), getattr(lmpc, name)
+        if inner < outer:
+            raise ConfigError(f'limits.{name}={inner:g}: below lmpc.{name}={outer:g}; the '
+                              'inner loop would clamp what the outer loop plans (allowed: '
+                              f'[{outer:g}, 100])')
+
+
 SHARED_SECTIONS = {'model': ModelConfig, 'trajectory': TrajectoryConfig,
                    'timing': TimingConfig, 'frames': FramesConfig}
 NODE_CONFIGS = {'lmpc': MotionConfig, 'force_controller': ForceConfig,
@@ -122,6 +134,8 @@ class ExperimentConfig:
     def __post_init__(self):
         latency_samples(self.scenario.odometry, self.timing.inner_period)
         check_period(self.motion, self.timing.outer_period, self.timing.inner_period)
+        if self.scenario.robot == 'torque':
+            check_inner_limits(self.force.limits, self.motion.lmpc)
 
     @property
     def outer_every(self):

@@ -25,6 +25,7 @@ from ..core.errors import ConfigError
 from ..core.force_controller import INNER_LOOPS
 from ..core.metrics import compute_metrics
 from ..core.simulation import ClosedLoop
+from .options import add_config_argument, add_duration_argument
 from .report import write_json
 
 # name -> (MotionConfig changes, NmpcConfig changes, at the inner rate)
@@ -74,8 +75,8 @@ def run_case(config, duration):
 def main(argv=None):
     """Entry point of ``wmr-baselines``."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--config', default='config/paper.yaml')
-    parser.add_argument('--duration', type=float, default=60.0)
+    add_config_argument(parser)
+    add_duration_argument(parser)
     parser.add_argument('--only', nargs='+', choices=list(CASES), help='run these cases only')
     parser.add_argument('--json', help='write every figure to this JSON file')
     args = parser.parse_args(argv)

@@ -31,6 +31,7 @@ from ..core.lmpc import LmpcController, ReferenceWindow
 from ..core.metrics import compute_metrics
 from ..core.qp import available_solvers
 from ..core.simulation import run_experiment
+from .options import add_config_argument, add_duration_argument
 from .report import format_metrics, write_json
 from .speed import compare_with_reference, integration_error
 
@@ -165,8 +166,8 @@ def write_figures(out_dir, timing, study):
 def main(argv=None):
     """Entry point of ``wmr-bench``."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--config', default='config/paper.yaml')
-    parser.add_argument('--duration', type=float, default=60.0)
+    add_config_argument(parser)
+    add_duration_argument(parser)
     parser.add_argument('--json', help='write every figure to this JSON file')
     parser.add_argument('--out', help='directory for fig19_outer_loop_time.png and '
                         'kappa_sweep.png')

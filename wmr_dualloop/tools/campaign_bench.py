@@ -41,6 +41,7 @@ from ..core.config import load_experiment_config
 from ..core.metrics import compute_metrics
 from ..core.qp import available_solvers
 from ..core.simulation import run_experiment
+from .options import add_config_argument, add_duration_argument
 from .report import write_json
 from .speed import reference_tree, timed_run
 
@@ -178,9 +179,9 @@ def report(figures):
 def main(argv=None):
     """Entry point of ``wmr-campaign-bench``."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--config', default='config/paper.yaml', help='ROS parameter file')
+    add_config_argument(parser)
     parser.add_argument('--runs', type=int, default=40, help='runs per campaign')
-    parser.add_argument('--duration', type=float, default=60.0, help='simulated seconds')
+    add_duration_argument(parser)
     parser.add_argument('--json', help='write the figures to this JSON file')
     parser.add_argument('--reference', metavar='REV', help='git revision whose headless run '
                         'is "one headless run" (default: the current code\'s)')

@@ -23,6 +23,7 @@ from tqdm import tqdm
 from ..core.config import load_experiment_config
 from ..core.metrics import compute_metrics
 from ..core.simulation import make_plant, run_experiment
+from .options import add_config_argument, add_duration_argument
 from .report import write_json
 
 # label -> plant_sim parameters (dotted names, as in a parameter file).
@@ -114,8 +115,8 @@ def table(results):
 def main(argv=None):
     """Entry point of ``wmr-condition-study``."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--config', default='config/paper.yaml')
-    parser.add_argument('--duration', type=float, default=60.0)
+    add_config_argument(parser)
+    add_duration_argument(parser)
     parser.add_argument('--json', help='write the metrics of every condition to this file')
     parser.add_argument('--plant-cost', action='store_true',
                         help='also time Plant.step under each plant condition')

@@ -20,8 +20,8 @@ from ..core.errors import WmrError
 from ..core.metrics import compute_metrics
 from ..core.motion_controller import CONTROLLERS
 from ..core.simulation import ClosedLoop
-from .options import (add_link_arguments, add_robot_argument, add_trajectory_arguments,
-                      option_overrides)
+from .options import (add_duration_argument, add_link_arguments, add_robot_argument,
+                      add_trajectory_arguments, option_overrides)
 from .report import format_metrics, write_json
 
 
@@ -49,7 +49,7 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--config', required=True, help='ROS parameter file (config/*.yaml)')
     parser.add_argument('--controller', choices=CONTROLLERS, help='override the controller')
-    parser.add_argument('--duration', type=float, default=60.0, help='simulated seconds')
+    add_duration_argument(parser)
     parser.add_argument('--out', help='directory for the PNG figures')
     parser.add_argument('--json', help='write the metrics to this JSON file')
     add_robot_argument(parser)

@@ -10,6 +10,7 @@ import sys
 
 from ..core.config import flatten
 from ..nodes.parameters import declared_names
+from .options import DURATION
 
 MODULES = {'lmpc': 'lmpc_node', 'link': 'link_node', 'force_controller': 'force_controller_node',
            'plant_sim': 'plant_sim_node', 'foxglove_bridge': 'foxglove_node'}
@@ -22,7 +23,7 @@ class RunSettings:
     """What a run sets on its nodes besides the configuration (``wmr-launch``'s options)."""
 
     mode: str = 'lockstep'
-    duration: float = 60.0
+    duration: float = DURATION
     plan_wait: float = 0.0
     realtime_factor: float = 1.0
     clock: str = 'sim'          # 'system': the nodes on the system clock, the plant as a driver

@@ -24,6 +24,7 @@ import time
 from ..core.config import load_experiment_config
 from ..core.metrics import compute_metrics
 from ..core.simulation import run_experiment
+from .options import DURATION, add_duration_argument
 
 
 def run_launcher(config, mode, duration, extra=()):
@@ -48,7 +49,7 @@ def _number(value):
     return math.nan if value is None else float(value)
 
 
-def bench(config_path, duration=60.0, plan_wait=0.0):
+def bench(config_path, duration=DURATION, plan_wait=0.0):
     """The figures as a dict (see the module docstring)."""
     config = load_experiment_config(config_path)
     started = time.perf_counter()
@@ -103,7 +104,7 @@ def main(argv=None):
     """Run the benchmark and print it; ``--json FILE`` also writes it."""
     parser = argparse.ArgumentParser(prog='wmr-graph-bench', description=__doc__.split('\n')[0])
     parser.add_argument('--config', required=True)
-    parser.add_argument('--duration', type=float, default=60.0)
+    add_duration_argument(parser)
     parser.add_argument('--plan-wait', type=float, default=0.0, metavar='SECONDS',
                         help='passed to wmr-launch for the realtime run')
     parser.add_argument('--json', metavar='FILE')

@@ -57,7 +57,8 @@ import sys
 from ..core.errors import WmrError
 from ..core.motion_controller import CONTROLLERS
 from ..live.settings import DEFAULT_HOST, DEFAULT_PORT, parse_endpoint
-from .options import add_link_arguments, add_robot_argument, add_trajectory_arguments
+from .options import (add_duration_argument, add_link_arguments, add_robot_argument,
+                      add_trajectory_arguments)
 from .supervisor import GraphRun, log
 
 
@@ -73,7 +74,7 @@ def parse_args(argv):
     parser = argparse.ArgumentParser(prog='wmr-launch', description=__doc__.split('\n')[0])
     parser.add_argument('--config', required=True, help='ROS parameter file of the run')
     parser.add_argument('--mode', choices=('lockstep', 'realtime'), default='lockstep')
-    parser.add_argument('--duration', type=float, default=60.0, help='simulated seconds')
+    add_duration_argument(parser)
     parser.add_argument('--controller', choices=CONTROLLERS, default=None)
     parser.add_argument('--json', metavar='FILE', help='write the metrics as JSON')
     parser.add_argument('--record', metavar='FILE.mcap',

@@ -19,6 +19,7 @@ from tqdm import tqdm
 from ..core.config import load_experiment_config, replaced
 from ..core.metrics import compute_metrics
 from ..core.simulation import run_experiment
+from .options import add_config_argument, add_duration_argument
 from .report import write_json
 
 LOSSES = (0.0, 0.1, 0.3, 0.5)
@@ -86,8 +87,8 @@ def table(grids, losses=LOSSES, delays=DELAYS):
 def main(argv=None):
     """Entry point of ``wmr-link-study``."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--config', default='config/paper.yaml')
-    parser.add_argument('--duration', type=float, default=60.0)
+    add_config_argument(parser)
+    add_duration_argument(parser)
     parser.add_argument('--out', help='directory for link_study.png')
     parser.add_argument('--json', help='write the grids to this JSON file')
     parser.add_argument('--losses', type=float, nargs='+', default=LOSSES, metavar='P',

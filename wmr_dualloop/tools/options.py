@@ -14,11 +14,23 @@ leaves the file's value; the help texts are the parameters' descriptions.
 - ``--robot torque|velocity``: the simulated robot takes wheel torques, or velocity commands;
 - ``--controller NAME`` (each tool adds its own): the outer loop's controller,
   ``lmpc.controller``.
+
+And the defaults the tools share: ``--config`` (:func:`add_config_argument`: the package's
+own config/paper.yaml, found from any working directory) and ``--duration``
+(:data:`DURATION`, :func:`add_duration_argument`).
 """
+
+import os
 
 from ..core.config import ROBOTS, parameter_specs
 from ..core.link import LinkConfig
 from ..core.trajectories import ANCHORS, START_MODES, TRAJECTORIES, TrajectoryConfig
+from ..recording.schema import SchemaError, share_directory
+
+DURATION = 60.0
+"""Simulated seconds of a run when a tool is not told otherwise: the paper's scenario."""
+
+PACKAGE = 'wmr_dualloop'
 
 _METAVARS = {'seed': 'N', 'outage': ('START', 'END'), 'loss': 'P'}
 
@@ -26,6 +38,32 @@ _METAVARS = {'seed': 'N', 'outage': ('START', 'END'), 'loss': 'P'}
 def _doc(name):
     return next(spec.doc for field, _, spec in parameter_specs(TrajectoryConfig)
                 if field == name)
+
+
+def paper_config():
+    """The path of the package's config/paper.yaml: the source tree's when the package runs
+    from one (the file next to the package), else the installed share directory's
+    (``<prefix>/share/wmr_dualloop/config``, colcon's or pip's)."""
+    tree = os.path.abspath(os.path.join(os.path.dirname(__file__), '..', '..', 'config',
+                                        'paper.yaml'))
+    if os.path.isfile(tree):
+        return tree
+    try:
+        return os.path.join(share_directory(PACKAGE), 'config', 'paper.yaml')
+    except SchemaError:
+        return tree     # neither: the tool's error names the file it looked for
+
+
+def add_config_argument(parser):
+    """Add ``--config FILE``, by default the package's config/paper.yaml."""
+    parser.add_argument('--config', default=paper_config(),
+                        help='ROS parameter file (default: the package\'s config/paper.yaml)')
+
+
+def add_duration_argument(parser, default=DURATION):
+    """Add ``--duration SECONDS`` of simulated time."""
+    parser.add_argument('--duration', type=float, default=default,
+                        help=f'simulated seconds (default: {default:g})')
 
 
 def add_link_arguments(parser):

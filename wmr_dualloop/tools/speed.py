@@ -23,6 +23,7 @@ import numpy as np
 
 from ..core.config import replaced
 from ..core.simulation import make_plant
+from .options import DURATION
 
 PACKAGE_ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 TIMED_RUN = """
@@ -69,7 +70,7 @@ def timed_run(tree, duration):
     return float(wall), float(cpu)
 
 
-def compare_with_reference(revision, duration=60.0, repeats=3, progress=None):
+def compare_with_reference(revision, duration=DURATION, repeats=3, progress=None):
     """Headless run times of this tree and of ``revision``, alternating ``repeats`` times:
     ``{'reference': [...], 'current': [...], 'speedup': median ratio, ...}``."""
     times = {'reference': [], 'current': []}
