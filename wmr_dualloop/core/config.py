@@ -20,6 +20,7 @@ key must name a field: an unknown key, a wrong type or an out-of-range value rai
 """
 
 import dataclasses
+import os
 import typing
 
 import yaml
@@ -98,6 +99,11 @@ class ScenarioConfig(Validated):
     initial_velocity: tuple = spec('initial [v, omega] of the robot', (0.0, 0.0), length=2,
                                    lo=-1e3, hi=1e3)
 
+
+# Parameters naming a file relative to the parameter file that sets them (as a ROS launch
+# file's $(dirname) would): read_parameter_file makes them absolute, so a file and the MJCF
+# beside it work from any working directory.
+FILE_RELATIVE = ('plant.mujoco.model',)
 
 SHARED_SECTIONS = {'model': ModelConfig, 'trajectory': TrajectoryConfig,
                    'timing': TimingConfig, 'frames': FramesConfig}
@@ -224,7 +230,8 @@ def _section_name(key):
 
 
 def read_parameter_file(path):
-    """Return ``{'shared': flat, 'lmpc': flat, ...}`` of dotted parameters from a YAML file."""
+    """Return ``{'shared': flat, 'lmpc': flat, ...}`` of dotted parameters from a YAML file
+    (a relative path of :data:`FILE_RELATIVE` made absolute against the file's folder)."""
     try:
         with open(path, encoding='utf-8') as stream:
             document = yaml.safe_load(stream) or {}
@@ -240,7 +247,17 @@ def read_parameter_file(path):
         if not isinstance(params, dict):
             raise ConfigError(f'{path}: section {key!r} needs a ros__parameters mapping')
         sections[_section_name(key)].update(flatten(params))
+    for flat in sections.values():
+        flat.update(file_relative(flat, path))
     return sections
+
+
+def file_relative(flat, path):
+    """``{name: absolute path}`` of the :data:`FILE_RELATIVE` parameters among the dotted
+    ``flat`` values of the parameter file ``path``, relative ones joined to its folder."""
+    folder = os.path.dirname(os.path.abspath(path))
+    return {name: os.path.normpath(os.path.join(folder, flat[name]))
+            for name in FILE_RELATIVE if isinstance(flat.get(name), str) and flat[name]}
 
 
 def load_experiment_config(path=None, overrides=None):

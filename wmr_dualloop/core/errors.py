@@ -11,3 +11,7 @@ class ConfigError(WmrError, ValueError):
 
 class SolverError(WmrError, RuntimeError):
     """The QP backend failed, reported infeasibility or is not installed."""
+
+
+class SimulationError(WmrError, RuntimeError):
+    """A simulation's state stopped being finite (the run cannot go on)."""

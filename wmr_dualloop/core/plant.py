@@ -79,8 +79,10 @@ import math
 import numpy as np
 
 from .errors import ConfigError
+from .robot_model import MujocoConfig
 from .validation import Validated, spec
 
+ENGINES = ('model', 'mujoco')
 DISTURBANCE_BLOCK = 256   # calls whose disturbance is evaluated in one vectorised call
 STABLE_RATE_STEP = 2.5   # largest decay rate x RK4 step accepted (RK4 is stable to 2.79)
 TIME_TOLERANCE = 1e-9    # s: a payload time this close to a step boundary falls on it
@@ -152,6 +154,10 @@ class PlantConfig(Validated):
     """The simulated robot: the true parameters (may differ from the controllers' model) and
     the conditions of the module docstring."""
 
+    engine: str = spec('model: this module\'s equations; mujoco: the MJCF robot of '
+                       'plant.mujoco in MuJoCo (mujoco_plant.py; plant.model, step and the '
+                       'conditions below but torque_lag do not apply)', 'model', choices=ENGINES)
+    mujoco: MujocoConfig = dataclasses.field(default_factory=MujocoConfig)
     model: ModelConfig = dataclasses.field(default_factory=ModelConfig)
     step: float = spec('longest RK4 integration step [s]; 0: automatic, one step per call '
                        '(the inner period) unless friction makes the dynamics stiff enough to '
@@ -172,6 +178,8 @@ class PlantConfig(Validated):
             if base + added <= 0.0:
                 raise ConfigError(f'payload.{name}={added!r}: out of range, allowed '
                                   f'(-{base:g}, 10000] (the {name} must stay positive)')
+        if self.engine == 'mujoco':
+            self._check_mujoco()
         rate = self.friction_rate()
         if self.step > 0.0 and rate * self.step > STABLE_RATE_STEP:
             raise ConfigError(
@@ -179,6 +187,20 @@ class PlantConfig(Validated):
                 f'{self.step!r}: the friction decays the velocity at up to {rate:.3g} 1/s, '
                 f'rate x step must stay below {STABLE_RATE_STEP:g} for RK4 (raise '
                 'friction.smoothing or lower step)')
+
+    def _check_mujoco(self):
+        """The MuJoCo engine needs an MJCF and models none of the conditions but the lag
+        (:mod:`.mujoco_plant`)."""
+        if not self.mujoco.model:
+            raise ConfigError('mujoco.model=\'\': an MJCF file is required with engine: '
+                              'mujoco')
+        asked = [name for name, on in (
+            ('friction', self.friction.enabled), ('slip', any(self.slip)),
+            ('payload', self.payload.enabled), ('slope', self.slope.force > 0.0)) if on]
+        if asked:
+            raise ConfigError(f'{asked[0]}: not modelled by engine: mujoco (its contacts have '
+                              'their own friction and slip; a payload goes in '
+                              'mujoco.payload_mass): turn it off or use engine: model')
 
     @property
     def longest_step(self):
@@ -261,6 +283,11 @@ class Plant:
                                   [(a_l - a_r) / (2.0 * R), (a_l + a_r) / 2.0]]) \
             if any(config.slip) else None
         self.reset(np.zeros(5))
+
+    @property
+    def model(self):
+        """The true :class:`ModelConfig` (without payload), as the MuJoCo plant has it."""
+        return self.config.model
 
     def reset(self, state, time=0.0):
         """Set ``[x, y, theta, v, omega]`` at ``time``; motor torques and command zero."""

@@ -64,7 +64,19 @@ def make_plant(config: ExperimentConfig):
 
 def scenario_plant(scenario: ScenarioConfig):
     """:func:`make_plant` from the scenario alone (what the plant node knows): the
-    torque-driven :class:`Plant`, or the :class:`VelocityRobot` for ``robot: velocity``."""
+    torque-driven :class:`Plant` (or, ``plant.engine: mujoco``, the
+    :class:`~.mujoco_plant.MujocoPlant` of ``plant.mujoco``, its disturbance scaled by the
+    MJCF's rolling mass and yaw inertia), or the :class:`VelocityRobot` for
+    ``robot: velocity``."""
+    if scenario.plant.engine == 'mujoco':
+        if scenario.robot == 'velocity':
+            raise ConfigError('robot=\'velocity\': the MuJoCo engine simulates a torque-driven '
+                              'robot (plant.engine: model for a velocity robot)')
+        from .mujoco_plant import MujocoPlant
+        from .robot_model import load_robot
+        robot = load_robot(scenario.plant.mujoco)
+        return MujocoPlant(scenario.plant, Disturbance(
+            scenario.disturbance, robot.rolling_mass, robot.yaw_inertia), robot)
     true_model = scenario.plant.model
     disturbance = Disturbance(scenario.disturbance, true_model.mass, true_model.inertia)
     if scenario.robot == 'velocity':

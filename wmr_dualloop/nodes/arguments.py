@@ -15,7 +15,7 @@ every node reads it.
 
 import yaml
 
-from ..core.config import flatten, section_node
+from ..core.config import file_relative, flatten, section_node
 from ..core.errors import ConfigError
 from .parameters import ROS_PARAMETERS, ROS_PREFIXES, declared_names
 
@@ -50,16 +50,21 @@ def _own(name):
     return name in ROS_PARAMETERS or name.startswith(ROS_PREFIXES)
 
 
-def check_file_sections(path, node_name):
-    """Raise ConfigError if the section for ``node_name`` of the parameter file ``path`` holds
-    a parameter that node does not declare."""
+def _document(path):
+    """The mapping of a parameter file (empty if it holds something else)."""
     try:
         with open(path, encoding='utf-8') as stream:
             document = yaml.safe_load(stream) or {}
     except (OSError, yaml.YAMLError) as exc:
         raise ConfigError(f'{path}: cannot read it as YAML ({exc})') from None
+    return document if isinstance(document, dict) else {}
+
+
+def check_file_sections(path, node_name):
+    """Raise ConfigError if the section for ``node_name`` of the parameter file ``path`` holds
+    a parameter that node does not declare."""
     mine = set(declared_names(node_name))
-    for key, body in (document.items() if isinstance(document, dict) else ()):
+    for key, body in _document(path).items():
         if section_node(key) != node_name or not isinstance(body, dict):
             continue
         names = flatten(body.get('ros__parameters') or {})
@@ -80,4 +85,17 @@ def command_line_overrides(argv, node_name):
     stray = sorted(n for n in params if n not in mine and not _own(n))
     if stray:
         raise ConfigError(f'-p {", ".join(stray)}: not parameter(s) of {node_name}')
-    return [Parameter(name, value=value) for name, value in params.items()]
+    return [Parameter(name, value=value)
+            for name, value in {**_file_relative(files, node_name), **params}.items()]
+
+
+def _file_relative(files, node_name):
+    """The file-relative paths (core.config.FILE_RELATIVE) the files set for ``node_name``
+    (its sections and ``/**``), made absolute against their file's folder (rcl would hand
+    them on as written); the last file wins."""
+    paths = {}
+    for path in files:
+        for key, body in _document(path).items():
+            if section_node(key) in ('shared', node_name) and isinstance(body, dict):
+                paths.update(file_relative(flatten(body.get('ros__parameters') or {}), path))
+    return paths
