@@ -6,7 +6,10 @@
         [-p stamps:=system -p publish_clock:=false]  # stamped like a real robot's driver
 
 Integrates the WMR (:class:`~wmr_dualloop.core.plant.Plant`, true parameters ``plant.*``,
-disturbance ``disturbance.*``; or, with ``robot: velocity``, the velocity-controlled
+disturbance ``disturbance.*``; with ``plant.engine: mujoco`` the MJCF robot of
+``plant.mujoco.*`` in MuJoCo, :class:`~wmr_dualloop.core.mujoco_plant.MujocoPlant`, one
+inner period of MuJoCo timesteps per odometry; or, with ``robot: velocity``, the
+velocity-controlled
 :class:`~wmr_dualloop.core.velocity_robot.VelocityRobot` driven by ``cmd_vel``, TwistStamped)
 from ``initial_pose``, or the reference's start minus ``initial_error``, and publishes at
 every inner period T (``timing.inner_period``) and at t = 0, stamped with simulated time (or,
@@ -21,7 +24,8 @@ every inner period T (``timing.inner_period``) and at t = 0, stamped with simula
   estimates against the nominal model ``model.*``
   (:meth:`~wmr_dualloop.core.plant.Plant.lumped_disturbance`);
 - ``joint_states`` (with ``publish_joint_states``): wheel angles and speeds of
-  ``left_wheel_joint`` (the paper's left: ``w = (v + R omega) / r``) and ``right_wheel_joint``.
+  ``left_wheel_joint`` (the paper's left: ``w = (v + R omega) / r``) and ``right_wheel_joint``
+  (with MuJoCo, the wheel joints' own angles and speeds).
 
 It subscribes ``wheel_torques`` and publishes ``plant_status`` (fields
 :data:`PLANT_STATUS_FIELDS`) for every odometry answered: the wall-clock latency from
@@ -59,6 +63,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from ..core.drive import Drive
+from ..core.errors import SimulationError
 from ..core.grid import seconds_to_ns
 from ..core.simulation import scenario_odometry, scenario_plant, scenario_start
 from ..core.trajectories import make_trajectory
@@ -93,9 +98,11 @@ class PlantSimNode(Node):
         self.steps = int(round(duration / self.period)) if duration > 0 else None
         self.plant = scenario_plant(scenario)
         self.odometry = scenario_odometry(scenario, self.period)
-        self.drive = Drive(scenario.drive, scenario.plant.model.input_gains)
-        self.half_track = scenario.plant.model.half_track
-        self.wheel_radius = scenario.plant.model.wheel_radius
+        true_model = self.plant.model if scenario.robot == 'torque' else scenario.plant.model
+        self.drive = Drive(scenario.drive, true_model.input_gains)
+        self.half_track = true_model.half_track
+        self.wheel_radius = true_model.wheel_radius
+        self.engine = scenario.plant.engine
         self.state0 = scenario_start(scenario, make_trajectory(configs['trajectory']))
         self._nominal = configs['model']
         pulse = self.plant.disturbance.pulse_window()
@@ -149,7 +156,7 @@ class PlantSimNode(Node):
             f'{scenario.robot} robot, mode {self.settings.mode}, T = {self.period:g} s'
             + ('' if self.lockstep else f', realtime factor {self.settings.realtime_factor:g}')
             + (f', duration {duration:g} s' if self.steps is not None else '')
-            + f', stamps {self.settings.stamps}')
+            + f', stamps {self.settings.stamps}, engine {scenario.plant.engine}')
         self.diagnostics.start()
 
     # -- start ----------------------------------------------------------------------------
@@ -215,10 +222,14 @@ class PlantSimNode(Node):
         self._disturbance.accel.linear.x, self._disturbance.accel.angular.z = lumped.tolist()
         self._disturbance_pub.publish(self._disturbance)
         if self._joints_pub is not None:
-            v, w = measured[3:]
-            speeds = np.array([v + self.half_track * w, v - self.half_track * w]) \
-                / self.wheel_radius
-            self._wheel_angles = self._wheel_angles + speeds * (self.period if t > 0 else 0.0)
+            if self.engine == 'mujoco':
+                self._wheel_angles, speeds = self.plant.wheel_states()
+            else:
+                v, w = measured[3:]
+                speeds = np.array([v + self.half_track * w, v - self.half_track * w]) \
+                    / self.wheel_radius
+                self._wheel_angles = self._wheel_angles + speeds * (self.period if t > 0
+                                                                    else 0.0)
             set_stamp(self._joints.header.stamp, ns)
             self._joints.position = self._wheel_angles.tolist()
             self._joints.velocity = speeds.tolist()
@@ -247,9 +258,21 @@ class PlantSimNode(Node):
             if timer is not None:
                 timer.cancel()
 
+    def _integrate(self, inputs):
+        """One period of the plant under ``inputs``; False, the run finished and the error
+        logged, when its state stopped being finite (nothing non-finite is published)."""
+        try:
+            self.plant.step(inputs, self.period)
+        except SimulationError as exc:
+            self.get_logger().error(f'simulation stopped: {exc}')
+            self._finish()
+            return False
+        return True
+
     def _advance(self, inputs):
         """Lockstep: integrate one period under ``inputs`` and publish the next state."""
-        self.plant.step(inputs, self.period)
+        if not self._integrate(inputs):
+            return
         self._applied = np.asarray(inputs, dtype=float)
         self.step_index += 1
         self._publish_state()
@@ -336,7 +359,8 @@ class PlantSimNode(Node):
                     self._finish()
                 return
             self._applied = self._drive()
-            self.plant.step(self._applied, self.period)
+            if not self._integrate(self._applied):
+                return
             self.step_index += 1
             self._publish_state()
         oldest = self._stamp(self.step_index - 100)
