@@ -17,6 +17,8 @@ setup(
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', glob('config/*.yaml')),
         ('share/' + package_name + '/config/campaigns', glob('config/campaigns/*.yaml')),
+        # The robots the package ships: each MJCF with its parameter file beside it.
+        ('share/' + package_name + '/config/robots', glob('config/robots/*')),
         ('share/' + package_name + '/config/foxglove', glob('config/foxglove/*.json')),
         # `ros2 run` looks in lib/<package>: colcon puts the console scripts there (setup.cfg),
         # pip puts them in bin/, so these shims make `ros2 run` work after `pip install .` too.
@@ -45,6 +47,8 @@ setup(
         'viz': ['foxglove-sdk>=0.30', 'websockets>=13', 'psutil>=5.9'],
         # The nonlinear MPC baseline (controller: nmpc).
         'nmpc': ['casadi>=3.6'],
+        # The MuJoCo plant (plant.engine: mujoco) and wmr-robot.
+        'mujoco': ['mujoco>=4.0'],
         'test': ['pytest', 'flake8', 'hypothesis', 'mcap-ros2-support>=0.6',
                  'colcon-common-extensions'],
     },
@@ -68,6 +72,7 @@ setup(
             'wmr-campaign-bench = wmr_dualloop.tools.campaign_bench:main',
             'wmr-foxglove-bench = wmr_dualloop.tools.foxglove_bench:main',
             'wmr-baselines = wmr_dualloop.tools.baselines:main',
+            'wmr-robot = wmr_dualloop.tools.robot:main',
         ] + [f'{name} = wmr_dualloop.nodes.{name}:main' for name in NODE_EXECUTABLES],
     },
 )

@@ -241,3 +241,45 @@ def test_a_velocity_robot_on_mujoco_is_refused():
     config = load_experiment_config(os.path.join(ROBOTS, 'service_base.yaml'))
     with pytest.raises(ConfigError, match='velocity'):
         scenario_plant(replaced(config, 'scenario', robot='velocity').scenario)
+
+
+def test_wmr_robot_describe_prints_the_params_files_model():
+    import json
+    import subprocess
+    import sys
+    config = load_experiment_config(os.path.join(ROBOTS, 'service_base.yaml'))
+    done = subprocess.run([sys.executable, '-m', 'wmr_dualloop.tools.robot', 'describe',
+                           SERVICE, '--json'], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    figures = json.loads(done.stdout)
+    for field in ('mass', 'inertia', 'wheel_radius', 'half_track'):
+        assert figures[field] == pytest.approx(getattr(config.model, field), rel=1e-9)
+    assert len(figures['centre_of_mass']) == 3 and figures['limit'] in ('slip', 'tip')
+    refused = subprocess.run([sys.executable, '-m', 'wmr_dualloop.tools.robot', 'describe',
+                              'nowhere.xml'], capture_output=True, text=True, timeout=120)
+    assert refused.returncode == 2
+    assert refused.stderr.strip() == 'wmr-robot: nowhere.xml: no such MJCF file'
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_the_lockstep_graph_on_a_mujoco_robot_equals_the_headless_run(graph_factory):
+    # plant_sim with plant.engine: mujoco (the MJCF found relative to the params file) in
+    # the in-process lockstep graph: the same run as headless, and joint_states are the
+    # wheel joints' own.
+    from wmr_dualloop.core.simulation import run_experiment
+    params = os.path.join(ROBOTS, 'service_base.yaml')
+    duration = 2.0
+    graph = graph_factory(params, extra={'plant_sim': {'duration': duration,
+                                                       'publish_joint_states': True}})
+    plant = graph.nodes['plant_sim']
+    assert type(plant.plant).__name__ == 'MujocoPlant'
+    assert graph.run(duration, timeout=240.0)
+    trace = graph.observer.builder().trace(complete=True)
+    headless = run_experiment(load_experiment_config(params), duration)
+    assert trace.time.size == headless.time.size
+    np.testing.assert_allclose(trace.state, headless.state, atol=1e-9)
+    np.testing.assert_allclose(trace.torques, headless.torques, atol=1e-9)
+    np.testing.assert_allclose(trace.disturbance, headless.disturbance, atol=1e-9)
+    angles, speeds = plant.plant.wheel_states()
+    assert list(plant._joints.position) == angles.tolist() and speeds[0] != 0.0

@@ -65,6 +65,7 @@ def main(argv=None):
         print(f'wmr-experiment: {exc}', file=sys.stderr)
         return 2
     metrics = compute_metrics(trace)
+    metrics['plant_engine'] = config.scenario.plant.engine
     print(format_metrics(metrics))
     if args.json:
         write_json(args.json, metrics)

@@ -231,7 +231,14 @@ class GraphRun:
         context = Context()
         rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
         # What the analysis of the recording needs to rebuild this run's configuration.
-        metadata = {'mode': self.args.mode, 'config_overrides': json.dumps(self.overrides)}
+        # A file-relative MJCF path goes in absolute: the analysis reads the stored text from
+        # a temporary file elsewhere.
+        plant = self.config.scenario.plant
+        recorded = self.overrides if plant.engine == 'model' else {
+            **self.overrides, 'plant_sim': {**self.overrides.get('plant_sim', {}),
+                                            'plant.mujoco.model': plant.mujoco.model}}
+        metadata = {'mode': self.args.mode, 'config_overrides': json.dumps(recorded),
+                    'plant_engine': plant.engine}
         observer = make_observer(context, self.args.namespace or None, self.args.record,
                                  self.config_path, metadata)
         executor = make_executor(context)
@@ -358,6 +365,7 @@ class GraphRun:
         metrics = compute_metrics(trace)
         wall = builder.wall_time
         metrics['realtime_factor'] = float(trace.time[-1] / wall) if wall > 0 else math.nan
+        metrics['plant_engine'] = self.config.scenario.plant.engine
         if builder.dropped:
             log(f'{builder.dropped} inner-loop rows incomplete (dropped)')
         for topic, count in builder.malformed.items():
