@@ -104,10 +104,9 @@ class MujocoPlant:
     def _apply_disturbance(self, acceleration):
         data, robot = self._data, self.robot
         d_v, d_w = acceleration
-        yaw = self._yaw
         force = self.model.mass * d_v
-        data.xfrc_applied[robot.base] = (force * math.cos(yaw), force * math.sin(yaw), 0.0,
-                                         0.0, 0.0, self.model.inertia * d_w)
+        data.xfrc_applied[robot.base] = (force * math.cos(self._yaw), force * math.sin(self._yaw),
+                                         0.0, 0.0, 0.0, self.model.inertia * d_w)
 
     def _read_state(self):
         data, robot = self._data, self.robot
@@ -153,12 +152,19 @@ class MujocoPlant:
             self.motor_torques = command
         disturbance = self.disturbance.acceleration(self.time + offsets)
         before = self.state[3:].copy()
-        actuators, signs = robot.actuators, robot.signs
-        for k in range(count):
-            data.ctrl[actuators] = motor[k] * signs
-            self._apply_disturbance(disturbance[k])
-            mujoco.mj_step(robot.model, data)
-            self._read_state()   # keeps the unwrapped yaw the next wrench is set along
+        model, step, atan2, cos, sin = robot.model, mujoco.mj_step, math.atan2, math.cos, math.sin
+        ctrl, wrench, quat = data.ctrl, data.xfrc_applied[robot.base], data.qpos[
+            robot.base_qpos + 3:robot.base_qpos + 7]
+        actuators = robot.actuators
+        forces = (disturbance * (self.model.mass, self.model.inertia)).tolist()
+        drives = (motor * robot.signs).tolist()
+        for (force, torque), drive in zip(forces, drives):
+            ctrl[actuators] = drive
+            w, x, y, z = quat.tolist()
+            # The heading the force acts along, from the base's quaternion (planar yaw).
+            yaw = atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+            wrench[:] = (force * cos(yaw), force * sin(yaw), 0.0, 0.0, 0.0, torque)
+            step(model, data)
         self._check_finite()
         self._step_index += 1
         self.time += duration

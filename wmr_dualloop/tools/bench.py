@@ -15,10 +15,16 @@ Everything is measured in one run, side by side, on the same machine state:
    readings of the paper's constraints and ESO gains;
 6. with ``--reference REV``: the headless run's wall time against the same run at git
    revision REV of this checkout, alternating, three times each (:mod:`.speed`), and the
-   plant's integration error at its default step against 1 ms RK4 steps.
+   plant's integration error at its default step against 1 ms RK4 steps;
+7. the engines side by side: the headless closed loop's real-time factor, and the plant's
+   alone (the run's torques replayed into a fresh plant, only its steps timed), with the ODE
+   plant on ``--config`` and the MuJoCo plant on each robot of ``config/robots`` beside it
+   (skipped, saying how to install it, without mujoco).
 """
 
 import argparse
+import glob
+import os
 import sys
 import time
 
@@ -26,11 +32,12 @@ import numpy as np
 from tqdm import tqdm
 
 from ..core.config import load_experiment_config, replaced
+from ..core.errors import ConfigError
 from ..core.eso import ObserverGains
 from ..core.lmpc import LmpcController, ReferenceWindow
 from ..core.metrics import compute_metrics
 from ..core.qp import available_solvers
-from ..core.simulation import run_experiment
+from ..core.simulation import make_plant, run_experiment
 from .report import format_metrics, write_json
 from .speed import compare_with_reference, integration_error
 
@@ -129,6 +136,36 @@ def studies(config, duration, bar):
     return results
 
 
+def plant_time(config, trace):
+    """Wall seconds a fresh plant of ``config`` spends stepping through ``trace``'s torques."""
+    plant = make_plant(config)
+    plant.reset(trace.state[0])
+    period = config.timing.inner_period
+    spent = 0.0
+    for torques in trace.torques[:-1]:
+        started = time.perf_counter()
+        plant.step(torques, period)
+        spent += time.perf_counter() - started
+    return spent
+
+
+def engines(config, robots, duration, bar):
+    """Section 7: {label: (closed-loop factor, plant-only factor)}, or a reason string
+    when MuJoCo is missing."""
+    runs = {'model (ODE) ' + config.trajectory.name: config}
+    try:
+        runs.update({'mujoco ' + os.path.splitext(os.path.basename(path))[0]:
+                     load_experiment_config(path) for path in robots})
+        rows = {}
+        for label, run in runs.items():
+            trace = run_experiment(run, duration)
+            rows[label] = (duration / trace.wall_time, duration / plant_time(run, trace))
+            bar.update()
+    except ConfigError as exc:
+        return str(exc)
+    return rows
+
+
 def write_figures(out_dir, timing, study):
     """Fig. 19 (total outer-loop time per controller and backend) and the kappa curve."""
     import os
@@ -174,7 +211,9 @@ def main(argv=None):
                         help='git revision to time the headless run against (section 6)')
     args = parser.parse_args(argv)
     config = load_experiment_config(args.config)
-    total = 2 * len(available_solvers()) * len(VARIANTS) + 3 + 15 + 6 * bool(args.reference)
+    robots = sorted(glob.glob(os.path.join(os.path.dirname(args.config), 'robots', '*.yaml')))
+    total = 2 * len(available_solvers()) * len(VARIANTS) + 3 + 15 + 6 * bool(args.reference) \
+        + 1 + len(robots)
     with tqdm(total=total, desc='wmr-bench', unit='run', disable=None) as bar:
         timing = outer_loop_timing(config, args.duration, bar)
         walls, traces = [], []
@@ -185,6 +224,7 @@ def main(argv=None):
         study = studies(config, args.duration, bar)
         speed = compare_with_reference(args.reference, args.duration, 3, bar.update) \
             if args.reference else None
+        engine_rows = engines(config, robots, args.duration, bar)
     breakdown = step_breakdown(config)
 
     print('\n1. Outer-loop time per step over the run [ms] (shortcut on = default)')
@@ -224,6 +264,12 @@ def main(argv=None):
               f'; current {", ".join(f"{t:.3f}" for t in speed["current"])} -> '
               f'{speed["speedup"]:.2f} x faster (median ratio; worst pair '
               f'{speed["speedup_worst"]:.2f} x)')
+    print(f'\n7. Engines: real-time factor over {args.duration:g} s (closed loop; plant alone)')
+    if isinstance(engine_rows, str):
+        print(f'   skipped: {engine_rows}')
+    else:
+        for label, (loop, plant) in engine_rows.items():
+            print(f'   {label:28s}{loop:9.1f} x{plant:11.1f} x')
     figures = {
         'ratio_lmpc_to_mpc20': ratios['lmpc/mpc_nc20 clarabel shortcut=True'],
         'ratio_lmpc_triggered_to_mpc20': ratios['lmpc_triggered/mpc_nc20 clarabel shortcut=True'],
@@ -238,6 +284,9 @@ def main(argv=None):
         'studies': study,
         'plant_integration_error_m': drift,
         'speed_against_reference': speed,
+        'engines_realtime_factor': engine_rows if isinstance(engine_rows, str) else {
+            label: {'closed_loop': loop, 'plant': plant}
+            for label, (loop, plant) in engine_rows.items()},
     }
     print('\nSummary: ' + ', '.join(f'{k}={v:.3f}' if isinstance(v, float) else f'{k}={v}'
                                     for k, v in figures.items() if not isinstance(v, (dict,
