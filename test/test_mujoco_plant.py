@@ -187,6 +187,14 @@ def test_options_change_the_world_the_file_describes():
     _, casters = loaded.contact_geoms()
     assert [loaded.model.geom_friction[g, 0] for g in casters] == [0.05, 0.05]
     assert loaded.model.geom_friction[0, 0] == 0.3
+    # The contacts take them (MuJoCo would take the larger of two geoms' frictions).
+    import mujoco
+    data = mujoco.MjData(loaded.model)
+    for _ in range(20):
+        mujoco.mj_step(loaded.model, data)
+    frictions = {loaded.model.geom(c.geom2).name: c.friction[0] for c in data.contact}
+    assert frictions == {'left_tyre': 0.3, 'right_tyre': 0.3, 'front_caster_ball': 0.05,
+                         'rear_caster_ball': 0.05}
 
 
 @pytest.mark.parametrize('name', ['paper_robot', 'service_base'])

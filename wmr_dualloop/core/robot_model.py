@@ -58,11 +58,12 @@ class MujocoConfig(Validated):
                                ('left_wheel_joint', 'right_wheel_joint'), kind=str, length=2)
     timestep: float = spec('MuJoCo timestep [s]; 0: the file\'s (timing.inner_period must be '
                            'a whole number of them)', 0.0, lo=0.0, hi=0.1)
-    floor_friction: float = spec('sliding friction of the floor (the world body\'s geoms); 0: '
-                                 'the file\'s', 0.0, lo=0.0, hi=10.0)
+    floor_friction: float = spec('sliding friction of the floor (the world body\'s geoms), '
+                                 'the one of its contacts with the tyres; 0: the file\'s', 0.0,
+                                 lo=0.0, hi=10.0)
     caster_friction: float = spec('sliding friction of the robot\'s contact geoms other than '
-                                  'the drive wheels (casters); 0: the file\'s', 0.0,
-                                  lo=0.0, hi=10.0)
+                                  'the drive wheels (casters), the one of their contacts with '
+                                  'the floor; 0: the file\'s', 0.0, lo=0.0, hi=10.0)
     payload_mass: float = spec('mass of a payload fixed to the base [kg]; 0: none', 0.0,
                                lo=0.0, hi=1e4)
     payload_position: tuple = spec('where the payload sits in base_link [x, y, z] [m]',
@@ -232,14 +233,16 @@ def _apply_options(robot, config: MujocoConfig):
     if config.floor_friction > 0.0:
         for geom in robot.worldbody.geoms:
             geom.friction[0] = config.floor_friction
+            # MuJoCo takes the larger friction of two geoms unless one has the higher
+            # priority: the floor's then holds against the tyres, the casters' against it.
+            geom.priority = 1
     driven = {robot.joint(n).parent.name for n in config.wheel_joints}
     if config.caster_friction > 0.0:
         base = robot.body(config.base_body)
         for geom in _all_geoms(base):
             if geom.parent.name not in driven:
                 geom.friction[0] = config.caster_friction
-                # MuJoCo takes the larger friction of two geoms; priority makes it the caster's.
-                geom.priority = 1
+                geom.priority = 2
     if config.payload_mass > 0.0:
         payload = robot.body(config.base_body).add_body()
         payload.name = 'wmr_payload'
