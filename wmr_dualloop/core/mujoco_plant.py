@@ -178,7 +178,8 @@ class MujocoPlant:
                 and np.isfinite(data.qacc).all()):
             raise SimulationError(
                 f'{self.robot.path}: MuJoCo state not finite at step {self._step_index + 1} '
-                f'(t = {self.time:.3f} s to {data.time:.3f} s): '
+                f'(t = {self.time:.3f} s to {data.time:.3f} s, from the state '
+                f'{np.array2string(self.state, precision=4)}): '
                 f'qpos={np.array2string(data.qpos, precision=4, max_line_width=10**4)} '
                 f'qvel={np.array2string(data.qvel, precision=4, max_line_width=10**4)}')
 
