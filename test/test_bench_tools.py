@@ -44,6 +44,16 @@ def test_bench_writes_every_section_and_its_counts_add_up(tmp_path, capsys):
     assert studies['kappa=0']['solves'] == steps >= studies['kappa=8']['solves']
     assert set(studies['kappa=0']) == set(bench.TRACKING_KEYS)
     assert 0.0 <= figures['plant_integration_error_m'] < 1e-6
+    engines = figures['engines_realtime_factor']
+    assert '7. Engines' in out
+    try:
+        import mujoco  # noqa: F401
+    except ImportError:
+        assert "pip install '.[mujoco]'" in engines
+    else:
+        assert set(engines) == {'model (ODE) rose', 'mujoco paper_robot', 'mujoco service_base'}
+        for row in engines.values():
+            assert 0.0 < row['closed_loop'] and 0.0 < row['plant']
 
 
 def test_link_study_grid_and_that_the_stored_plan_helps_on_a_lossy_link(tmp_path, capsys):
