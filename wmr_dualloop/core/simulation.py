@@ -10,7 +10,8 @@ Per inner period ``T`` (``timing.inner_period``, 10 ms default), at ``t = j T``:
    node's);
 3. the force controller takes every message that has arrived by t (oldest first), follows the
    newest plan (:mod:`.command_schedule`) and returns torques for the odometry;
-4. the plant integrates ``T`` under those torques (RK4, one step per period by default).
+4. the plant integrates ``T`` under those torques (RK4, one step per period by default; with
+   ``plant.engine: mujoco`` a whole number of MuJoCo timesteps, :mod:`.mujoco_plant`).
 
 The trace records the true state and the plant's lumped disturbance
 (:meth:`.plant.Plant.lumped_disturbance`), both as the plant node publishes them
