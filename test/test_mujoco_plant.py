@@ -291,3 +291,23 @@ def test_the_lockstep_graph_on_a_mujoco_robot_equals_the_headless_run(graph_fact
     np.testing.assert_allclose(trace.disturbance, headless.disturbance, atol=1e-9)
     angles, speeds = plant.plant.wheel_states()
     assert list(plant._joints.position) == angles.tolist() and speeds[0] != 0.0
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_plant_sim_refuses_a_bad_mjcf_at_start_up_in_one_line(tmp_path, ros_env):
+    # The MJCF named relative to the second parameter file: resolved against its folder, then
+    # refused (it does not exist there) with one line naming the file and the fault.
+    import subprocess
+    import sys
+    override = tmp_path / 'robot.yaml'
+    override.write_text('/**/plant_sim:\n  ros__parameters:\n'
+                        '    plant: {mujoco: {model: missing.xml}}\n')
+    result = subprocess.run(
+        [sys.executable, '-m', 'wmr_dualloop.nodes.plant_sim_node', '--ros-args',
+         '--params-file', os.path.join(ROBOTS, 'service_base.yaml'), '--params-file',
+         str(override)], capture_output=True, text=True, timeout=60, env=ros_env)
+    assert result.returncode == 2, result.stderr
+    lines = [line for line in result.stderr.splitlines() if 'configuration error' in line]
+    assert lines == [f'[plant_sim] configuration error: {tmp_path / "missing.xml"}: no such '
+                     'MJCF file']
