@@ -83,3 +83,17 @@ def test_cases_pass_their_fault_to_the_launcher_and_the_analysis_alike():
     assert config.motion.solve_budget == 1e-6
     assert Case('k', 'k', kill='lmpc', restart=True).arguments == ['--restart']
     assert Case('k', 'k', kill='lmpc').arguments == []
+
+
+def test_a_trajectory_anchored_at_the_start_pose_is_measured_where_the_lmpc_put_it():
+    from wmr_dualloop.core.config import replaced
+    from wmr_dualloop.core.simulation import scenario_start
+    from wmr_dualloop.core.trajectories import anchored
+    config, run = series()
+    moved = replaced(config, 'trajectory', anchor='start_pose')
+    trajectory = make_trajectory(moved.trajectory)
+    placed = anchored(trajectory, scenario_start(moved.scenario, trajectory)[:3])
+    ref = placed.sample(run['time'])
+    run['state'][:, 0], run['state'][:, 1] = ref.x, ref.y
+    assert measure(run, moved, 30.0)['rms_position_error_m'] < 1e-9
+    assert measure(run, config, 30.0)['rms_position_error_m'] > 0.1   # unanchored: off

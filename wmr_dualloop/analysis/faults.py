@@ -9,7 +9,8 @@ import math
 import numpy as np
 
 from ..core.grid import seconds_to_ns
-from ..core.trajectories import make_trajectory
+from ..core.simulation import scenario_start
+from ..core.trajectories import anchored, make_trajectory
 from ..nodes import stamp_ns
 
 RECOVERED = 0.01      # m: the error below which the robot counts as tracking again
@@ -72,7 +73,11 @@ def measure(series, config, duration, silenced=None, back=None, end=math.inf):
     [s] of the last message before the fault, ``back``: when messages came again, ``end``:
     when the fault ended (the robot may move again after it)."""
     t, state = series['time'], series['state']
-    ref = make_trajectory(config.trajectory).sample(t)
+    trajectory = make_trajectory(config.trajectory)
+    if config.trajectory.anchor == 'start_pose':
+        # Where the LMPC put it: at the robot's start pose, as the headless run does.
+        trajectory = anchored(trajectory, scenario_start(config.scenario, trajectory)[:3])
+    ref = trajectory.sample(t)
     error = np.hypot(ref.x - state[:, 0], ref.y - state[:, 1])
     after = t >= 10.0
     onset = t >= (ONSET if silenced is None else silenced)
