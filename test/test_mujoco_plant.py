@@ -311,3 +311,17 @@ def test_plant_sim_refuses_a_bad_mjcf_at_start_up_in_one_line(tmp_path, ros_env)
     lines = [line for line in result.stderr.splitlines() if 'configuration error' in line]
     assert lines == [f'[plant_sim] configuration error: {tmp_path / "missing.xml"}: no such '
                      'MJCF file']
+
+
+@pytest.mark.parametrize('name', ['paper_robot', 'service_base'])
+def test_the_mujoco_campaign_specs_build_every_run(name):
+    from wmr_dualloop.campaign.spec import load_campaign
+    campaign = load_campaign(os.path.join(ROBOTS, '..', 'campaigns', f'mujoco_{name}.yaml'))
+    assert len(campaign.runs) == 30
+    assert {r.config.scenario.plant.engine for r in campaign.runs} == {'mujoco'}
+    payloads = [r.config.scenario.plant.mujoco.payload_mass for r in campaign.runs
+                if r.family == 'payload']
+    assert len(set(payloads)) == 3 and min(payloads) > 0.0
+    frictions = {r.config.scenario.plant.mujoco.floor_friction for r in campaign.runs
+                 if r.family == 'floor-friction'}
+    assert len(frictions) == 3
