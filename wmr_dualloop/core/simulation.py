@@ -10,7 +10,8 @@ Per inner period ``T`` (``timing.inner_period``, 10 ms default), at ``t = j T``:
    node's);
 3. the force controller takes every message that has arrived by t (oldest first), follows the
    newest plan (:mod:`.command_schedule`) and returns torques for the odometry;
-4. the plant integrates ``T`` under those torques (RK4, one step per period by default).
+4. the plant integrates ``T`` under those torques (RK4, one step per period by default; with
+   ``plant.engine: mujoco`` a whole number of MuJoCo timesteps, :mod:`.mujoco_plant`).
 
 The trace records the true state and the plant's lumped disturbance
 (:meth:`.plant.Plant.lumped_disturbance`), both as the plant node publishes them
@@ -64,7 +65,19 @@ def make_plant(config: ExperimentConfig):
 
 def scenario_plant(scenario: ScenarioConfig):
     """:func:`make_plant` from the scenario alone (what the plant node knows): the
-    torque-driven :class:`Plant`, or the :class:`VelocityRobot` for ``robot: velocity``."""
+    torque-driven :class:`Plant` (or, ``plant.engine: mujoco``, the
+    :class:`~.mujoco_plant.MujocoPlant` of ``plant.mujoco``, its disturbance scaled by the
+    MJCF's rolling mass and yaw inertia), or the :class:`VelocityRobot` for
+    ``robot: velocity``."""
+    if scenario.plant.engine == 'mujoco':
+        if scenario.robot == 'velocity':
+            raise ConfigError('robot=\'velocity\': the MuJoCo engine simulates a torque-driven '
+                              'robot (plant.engine: model for a velocity robot)')
+        from .mujoco_plant import MujocoPlant
+        from .robot_model import load_robot
+        robot = load_robot(scenario.plant.mujoco)
+        return MujocoPlant(scenario.plant, Disturbance(
+            scenario.disturbance, robot.rolling_mass, robot.yaw_inertia), robot)
     true_model = scenario.plant.model
     disturbance = Disturbance(scenario.disturbance, true_model.mass, true_model.inertia)
     if scenario.robot == 'velocity':
