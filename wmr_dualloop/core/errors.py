@@ -11,3 +11,8 @@ class ConfigError(WmrError, ValueError):
 
 class SolverError(WmrError, RuntimeError):
     """The QP backend failed, reported infeasibility or is not installed."""
+
+
+class IdentificationError(WmrError, RuntimeError):
+    """A model fit that cannot be trusted (too little excitation, too large a residual,
+    estimates outside physical ranges); the message says which."""
