@@ -13,6 +13,8 @@ A file such as ``config/paper.yaml`` is a plain ROS 2 parameter file, so the sam
       ros__parameters: {plant: ..., disturbance: ..., odometry: ..., initial_error: ...}
     /**/link:                  # RelayConfig: the simulated link (test apparatus)
       ros__parameters: {link: {delay: ..., loss: ...}}
+    /**/identify:              # IdentifySection: wmr-identify's drive and fit
+      ros__parameters: {identify: {duration: ..., radius: ...}}
 
 Nested mappings and dotted keys (``lmpc.v_max: 0.8``) are both accepted, as in ROS. Every
 key must name a field: an unknown key, a wrong type or an out-of-range value raises
@@ -28,6 +30,7 @@ from .disturbances import DisturbanceConfig
 from .drive import DriveConfig
 from .errors import ConfigError
 from .force_controller import ForceConfig
+from .identification import IdentifySection
 from .link import LinkConfig, RelayConfig
 from .motion_controller import MotionConfig, check_period
 from .node_settings import NODE_SETTINGS
@@ -102,7 +105,9 @@ class ScenarioConfig(Validated):
 SHARED_SECTIONS = {'model': ModelConfig, 'trajectory': TrajectoryConfig,
                    'timing': TimingConfig, 'frames': FramesConfig}
 NODE_CONFIGS = {'lmpc': MotionConfig, 'force_controller': ForceConfig,
-                'plant_sim': ScenarioConfig, 'link': RelayConfig}
+                'plant_sim': ScenarioConfig, 'link': RelayConfig,
+                # wmr-identify's drive, not part of a closed-loop run: validated only.
+                'identify': IdentifySection}
 
 
 @dataclasses.dataclass(frozen=True)

@@ -94,6 +94,8 @@ import dataclasses
 import math
 
 import numpy as np
+from scipy.optimize import minimize_scalar
+from scipy.signal import butter, filtfilt, lfilter
 
 from .errors import ConfigError, IdentificationError
 from .plant import ModelConfig, split_wheel_torques, wheel_sum_difference
@@ -112,6 +114,7 @@ LOOP_INTEGRAL = 0.5       # [torque bounds per s per operating speed of error]: 
 LOOP_SHARE = 0.8          # of the wheel torque bound: the most the loops ask per channel
 OPERATING = 0.55          # operating speeds, of the bounds
 RESPONSE_WINDOW = 0.3     # s of a segment before its response is judged
+SEGMENT_RAMP = 1.0        # s: the ramp into a segment's operating speed
 SEGMENTS = (('spin', 1), ('shuttle', 1), ('spin', -1), ('shuttle', -1))
 LATERAL_GAIN = 2.0        # [rad/m] and
 LATERAL_TURN = 0.3        # [rad]: a shuttle's turn toward the line through the start
@@ -177,6 +180,13 @@ class IdentifyConfig(Validated):
                               'cycle')
 
 
+@dataclasses.dataclass(frozen=True)
+class IdentifySection(Validated):
+    """The ``/**/identify`` section of a parameter file: ``identify.*``."""
+
+    identify: IdentifyConfig = dataclasses.field(default_factory=IdentifyConfig)
+
+
 def harmonics(config: IdentifyConfig):
     """The harmonics k of 1 / cycle inside the band."""
     low, high = config.band
@@ -208,7 +218,6 @@ class Multisine:
 def _lowpass(cutoff, period):
     """The fit's filter: ``(b, a)`` of a Butterworth low-pass of order 2 at ``cutoff`` [Hz]
     (at most 0.4 of the sampling rate), and the samples its transient lasts."""
-    from scipy.signal import butter
     cutoff = min(cutoff, 0.4 / period)
     return butter(2, 2.0 * cutoff * period), max(2, int(round(1.0 / (cutoff * period))))
 
@@ -218,7 +227,6 @@ def _lagged(torques, period, lag):
     applies under ``torques`` (rows per sample, each held for a period, from rest)."""
     if lag <= 0.0:
         return torques
-    from scipy.signal import lfilter
     decay = math.exp(-period / lag)
     share = lag / period * (1.0 - decay)
     # tau_m at each sample time, from the commands before it.
@@ -320,15 +328,18 @@ def _uniform(times, torques, velocities):
     return period, torques[index], speeds
 
 
-def _noise(velocities, filt):
-    """The odometry noise: the RMS of each channel's velocity above the filter's band."""
-    from scipy.signal import filtfilt
-    return np.sqrt(np.mean((velocities - filtfilt(*filt, velocities, axis=0)) ** 2, axis=0))
+def _noise(velocities):
+    """The odometry noise of each channel where it was not measured at rest: from the median
+    absolute second difference (white noise's has the standard deviation sqrt(6) sigma; a
+    smooth velocity's, sampled at 100 Hz, is of order a' T^2, and the median ignores the
+    kinks where the torque jumps). The velocity's content above the fit's band is no
+    measure: the force controller's torques move the robot there too."""
+    second = np.diff(velocities, n=2, axis=0)
+    return np.median(np.abs(second), axis=0) / (0.6745 * math.sqrt(6.0))
 
 
 def _regression(period, torques, velocities, half_track, lowpass, lag, stick_speed):
     """Per channel ``(X (n, 3), y (n,))`` of the filtered model, and the filtered velocity."""
-    from scipy.signal import filtfilt
     filt, edge = lowpass
     smooth = filtfilt(*filt, velocities, axis=0)
     channels = np.column_stack(wheel_sum_difference(_lagged(torques, period, lag).T))
@@ -381,7 +392,7 @@ def fit_model(times, torques, velocities, model: ModelConfig, config: IdentifyCo
         raise IdentificationError(f'too little excitation: {seconds:.1f} s of data, '
                                   f'{MIN_SECONDS:g} s at least')
     lowpass = _lowpass(config.filter_cutoff, period)
-    noise = _noise(velocities, lowpass[0]) if noise is None else np.asarray(noise, dtype=float)
+    noise = _noise(velocities) if noise is None else np.asarray(noise, dtype=float)
     response = np.std(velocities, axis=0)
     snr = response / np.maximum(noise, 1e-12)
     names = ('linear (v)', 'angular (omega)')
@@ -405,7 +416,6 @@ def fit_model(times, torques, velocities, model: ModelConfig, config: IdentifyCo
         # The grid's best, refined between its neighbours (the cost is smooth in T_a).
         costs = [fitted(g)[0] for g in LAG_GRID]
         best = int(np.argmin(costs))
-        from scipy.optimize import minimize_scalar
         lag = float(minimize_scalar(lambda g: fitted(g)[0], method='bounded', bounds=(
             LAG_GRID[max(best - 1, 0)], LAG_GRID[min(best + 1, len(LAG_GRID) - 1)]),
             options={'xatol': 2e-4}).x)
@@ -628,7 +638,9 @@ class Excitation:
             self._segment, self._segment_start = index, t
             self._hold, self._sense = heading, sense
         bw = c.position_bandwidth
-        v_0, omega_0 = self.operating[kind]
+        # Into each segment's operating speed over SEGMENT_RAMP, not in a step.
+        ramp = min(1.0, (t - self._segment_start) / SEGMENT_RAMP)
+        v_0, omega_0 = (ramp * speed for speed in self.operating[kind])
         along = offset[0] * math.cos(heading) + offset[1] * math.sin(heading)
         if kind == 'spin':
             return kind, (-bw * along, self._sense * omega_0)

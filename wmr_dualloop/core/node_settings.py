@@ -38,8 +38,37 @@ class LmpcNodeConfig(Validated):
                                 hi=60.0)
 
 
+DEFAULT_JOINTS = ('left_wheel_joint', 'right_wheel_joint')
+
+
 @dataclasses.dataclass(frozen=True)
-class ForceNodeConfig(Validated):
+class TorqueOutputConfig(Validated):
+    """How a node that drives the wheels publishes their torques (the force controller, and
+    the identification drive, which must drive the robot as it would)."""
+
+    output: str = spec('joint_state: wheel_torques (sensor_msgs/JointState, names and '
+                       'effort); effort_array: effort_commands (std_msgs/Float64MultiArray in '
+                       'effort_joints order, as a ros2_control effort group controller takes)',
+                       'joint_state', choices=('joint_state', 'effort_array'))
+    joints: tuple = spec('wheel joint names: [the one whose torque tau_l turns the robot '
+                         'toward +omega in the paper\'s convention, the other]',
+                         DEFAULT_JOINTS, kind=str, length=2)
+    effort_joints: tuple = spec('order of the effort_commands entries (names of joints); '
+                                'default: the order of joints', DEFAULT_JOINTS, kind=str,
+                                length=2)
+
+    def __post_init__(self):
+        super().__post_init__()
+        if self.effort_joints == DEFAULT_JOINTS and self.joints != DEFAULT_JOINTS:
+            # Left at its default, it follows joints: the default names mean nothing then.
+            object.__setattr__(self, 'effort_joints', self.joints)
+        if set(self.effort_joints) != set(self.joints):
+            raise ConfigError(f'effort_joints={list(self.effort_joints)!r}: must name the '
+                              f'joints {list(self.joints)!r}')
+
+
+@dataclasses.dataclass(frozen=True)
+class ForceNodeConfig(TorqueOutputConfig):
     """What the force_controller node adds to :class:`ForceConfig`."""
 
     mode: str = spec('lockstep: at each odometry stamp wait for the outer step\'s plan due by '
@@ -52,25 +81,22 @@ class ForceNodeConfig(Validated):
                               '(outer), or at every odometry for a plan message stamped at it '
                               'or later (every: behind the link relay, whose empty plans mark '
                               'what is delivered)', 'outer', choices=('outer', 'every'))
-    output: str = spec('joint_state: wheel_torques (sensor_msgs/JointState, names and '
-                       'effort); effort_array: effort_commands (std_msgs/Float64MultiArray in '
-                       'effort_joints order, as a ros2_control effort group controller takes)',
-                       'joint_state', choices=('joint_state', 'effort_array'))
-    joints: tuple = spec('wheel joint names: [the one whose torque tau_l turns the robot '
-                         'toward +omega in the paper\'s convention, the other]',
-                         ('left_wheel_joint', 'right_wheel_joint'), kind=str, length=2)
-    effort_joints: tuple = spec('order of the effort_commands entries (names of joints)',
-                                ('left_wheel_joint', 'right_wheel_joint'), kind=str, length=2)
     velocity_source: str = spec('measured velocity from: odometry (twist of odom) or '
                                 'joint_states (wheel speeds w of joints: v = r (w_0 + w_1) / 2, '
                                 'omega = r (w_0 - w_1) / (2 R)); each message of that topic '
                                 'is answered', 'odometry', choices=('odometry', 'joint_states'))
 
-    def __post_init__(self):
-        super().__post_init__()
-        if set(self.effort_joints) != set(self.joints):
-            raise ConfigError(f'effort_joints={list(self.effort_joints)!r}: must name the '
-                              f'joints {list(self.joints)!r}')
+
+@dataclasses.dataclass(frozen=True)
+class IdentifyNodeConfig(TorqueOutputConfig):
+    """What the identify node adds to :class:`~.identification.IdentifyConfig` (the tool
+    fills output, joints, effort_joints and torque_limit from the force controller's
+    section of the file)."""
+
+    torque_limit: float = spec('saturation of each wheel torque [N m] (the force '
+                               'controller\'s)', 20.0, lo=0.0, lo_open=True, hi=1e4)
+    odometry_timeout: float = spec('wall time without odometry after which the drive sets '
+                                   'the torques to zero and ends [s]', 0.2, lo=0.01, hi=10.0)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -119,4 +145,5 @@ class LinkNodeConfig(Validated):
 
 
 NODE_SETTINGS = {'lmpc': LmpcNodeConfig, 'force_controller': ForceNodeConfig,
-                 'plant_sim': PlantNodeConfig, 'link': LinkNodeConfig}
+                 'plant_sim': PlantNodeConfig, 'link': LinkNodeConfig,
+                 'identify': IdentifyNodeConfig}

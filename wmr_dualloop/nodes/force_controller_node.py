@@ -15,8 +15,9 @@ measurement (``odom``, or with ``velocity_source: joint_states`` each ``joint_st
 ``joints``) is answered with one :meth:`ForceController.step`, all stamped with its stamp:
 
 - ``wheel_torques`` (JointState, names ``joints``, effort N m), or with ``output:
-  effort_array`` ``effort_commands`` (Float64MultiArray in ``effort_joints`` order, what a
-  ros2_control effort group controller's ``commands`` topic takes);
+  effort_array`` ``effort_commands`` (Float64MultiArray in ``effort_joints`` order, by
+  default that of ``joints``: what a ros2_control effort group controller's ``commands``
+  topic takes), :mod:`.torque_output`;
 - ``velocity_estimate`` (TwistStamped: ESO v^, omega^), ``disturbance_estimate``
   (AccelStamped: ``linear.x`` = d^_v, ``angular.z`` = d^_omega) and ``smoothed_command``
   (TwistStamped: the clamped, ramped desired velocity the AISMC tracked).
@@ -51,8 +52,6 @@ import time
 from geometry_msgs.msg import AccelStamped, TwistStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
 
 from ..core.command_schedule import STOP
 from ..core.errors import ConfigError
@@ -64,6 +63,7 @@ from .clock_check import ClockCheck
 from .diagnostics import ERROR, OK, WARN, Diagnostics
 from .parameters import ParameterSet
 from .plan_message import read_plan
+from .torque_output import TorqueOutput
 
 SILENT_AFTER = 1.0   # wall s without a measurement before the status says so
 
@@ -91,14 +91,7 @@ class ForceControllerNode(Node):
         self.controller = ForceController(force, model, timing.command_ramp)
         self.parameters.on_change(lambda c: self.controller.reconfigure(c['own']))
         frames = configs['frames']
-        if settings.output == 'effort_array':
-            self._efforts = Float64MultiArray()
-            self._torque_pub = advertise(self, 'effort_commands')
-            self._order = [settings.joints.index(n) for n in settings.effort_joints]
-        else:
-            self._efforts = JointState()
-            self._efforts.name = list(settings.joints)
-            self._torque_pub = advertise(self, 'wheel_torques')
+        self._torques = TorqueOutput(self, settings)
         self._velocity_pub = advertise(self, 'velocity_estimate')
         self._disturbance_pub = advertise(self, 'disturbance_estimate')
         self._command_pub = advertise(self, 'smoothed_command')
@@ -232,12 +225,7 @@ class ForceControllerNode(Node):
 
     def _answer(self, ns, velocity, pose=None):
         out = self.controller.step(ns / 1e9, velocity, pose)
-        torques = [float(out.torques[0]), float(out.torques[1])]
-        if self.settings.output == 'effort_array':
-            self._efforts.data = [torques[i] for i in self._order]
-        else:
-            set_stamp(self._efforts.header.stamp, ns)
-            self._efforts.effort = torques
+        self._torques.set(ns, out.torques)
         estimate = out.estimate.tolist()
         for message in (self._velocity, self._command, self._disturbance):
             set_stamp(message.header.stamp, ns)
@@ -262,7 +250,7 @@ class ForceControllerNode(Node):
                 throttle_duration_sec=5.0)
 
     def _publish(self):
-        self._torque_pub.publish(self._efforts)    # first: the plant is waiting for it
+        self._torques.publish()    # first: the plant is waiting for it
         self._velocity_pub.publish(self._velocity)
         self._disturbance_pub.publish(self._disturbance)
         self._command_pub.publish(self._command)

@@ -28,8 +28,9 @@ from ..core.errors import ConfigError
 from ..core.force_controller import ForceConfig
 from ..core.link import RelayConfig
 from ..core.motion_controller import MotionConfig
-from ..core.node_settings import (ForceNodeConfig, LinkNodeConfig, LmpcNodeConfig,
-                                  PlantNodeConfig)
+from ..core.identification import IdentifySection
+from ..core.node_settings import (ForceNodeConfig, IdentifyNodeConfig, LinkNodeConfig,
+                                  LmpcNodeConfig, PlantNodeConfig)
 from ..live.settings import BridgeSettings
 
 
@@ -49,6 +50,7 @@ NODE_SECTIONS = {
     'plant_sim': _sections(ScenarioConfig, PlantNodeConfig, 'model', 'trajectory', 'timing',
                            'frames'),
     'link': _sections(RelayConfig, LinkNodeConfig, 'timing', 'frames'),
+    'identify': _sections(IdentifySection, IdentifyNodeConfig, 'model', 'frames'),
     # Not part of the experiment's configuration: its own settings only (declare_config).
     'foxglove_bridge': {'own': ('', BridgeSettings)},
 }

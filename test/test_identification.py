@@ -1,0 +1,268 @@
+"""Identification of the robot's model (core/identification.py, nodes/identify_node.py,
+tools/identify.py): known parameters recovered on the ODE plant, the drive's bounds, the
+refusals, the written file, one run through the graph and the fit of a recorded run."""
+
+import dataclasses
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import yaml
+
+from conftest import CONFIG, InProcessGraph
+from wmr_dualloop.core.config import load_experiment_config
+from wmr_dualloop.core.disturbances import (Disturbance, DisturbanceConfig, PulseConfig,
+                                            SinusoidConfig)
+from wmr_dualloop.core.errors import ConfigError, IdentificationError
+from wmr_dualloop.core.identification import (Excitation, IdentifyConfig, drive_headless,
+                                              fit_model, tuned_parameters)
+from wmr_dualloop.core.node_settings import ForceNodeConfig
+from wmr_dualloop.core.odometry import OdometryConfig, OdometrySensor
+from wmr_dualloop.core.plant import FrictionConfig, ModelConfig, Plant, PlantConfig
+
+ROOT = os.path.join(os.path.dirname(__file__), '..')
+PAPER = ModelConfig()
+QUIET = DisturbanceConfig(sinusoid=SinusoidConfig(enabled=False),
+                          pulse=PulseConfig(enabled=False))
+FRICTION = FrictionConfig(coulomb=(0.3, 0.3), viscous=(0.05, 0.05))
+NOISE = OdometryConfig(pose_std=(0.002, 0.002, 0.002), twist_std=(0.01, 0.02), seed=3)
+# A robot of the service-base class the paper's file knows nothing of: 20x the mass.
+HEAVY = ModelConfig(mass=79.0, inertia=6.0, wheel_radius=0.08, half_track=0.25)
+
+
+def _drive(true=PAPER, nominal=None, friction=FRICTION, lag=0.02, odometry=OdometryConfig(),
+           config=IdentifyConfig(), torque_limit=20.0):
+    """The drive on the ODE plant from rest at the origin; the excitation, the plant's
+    states at each odometry."""
+    plant = Plant(PlantConfig(model=true, friction=friction, torque_lag=lag),
+                  Disturbance(QUIET, true.mass, true.inertia))
+    plant.reset(np.zeros(5))
+    states = []
+
+    class Recorded(OdometrySensor):
+        def step(self, t, odometry):
+            states.append(plant.state.copy())
+            return super().step(t, odometry)
+    nominal = nominal or dataclasses.replace(PAPER, wheel_radius=true.wheel_radius,
+                                             half_track=true.half_track)
+    excitation = Excitation(config, nominal, torque_limit)
+    drive_headless(excitation, plant, Recorded(odometry, 0.01), 0.01)
+    return excitation, np.array(states)
+
+
+def _fit(excitation, true, config=IdentifyConfig()):
+    return fit_model(*excitation.samples(), true, config, noise=excitation.noise)
+
+
+def _errors(found, true):
+    return abs(found.mass / true.mass - 1.0), abs(found.inertia / true.inertia - 1.0)
+
+
+@pytest.fixture(scope='module')
+def paper_drive():
+    return _drive()
+
+
+def test_the_ode_plant_s_mass_and_inertia_within_2_percent(paper_drive):
+    excitation, _ = paper_drive
+    found = _fit(excitation, PAPER)
+    mass, inertia = _errors(found, PAPER)
+    assert mass < 0.02 and inertia < 0.02
+    # The intervals hold the truth, and so do the friction and the lag.
+    assert found.mass_interval[0] < PAPER.mass < found.mass_interval[1] or mass < 0.005
+    assert found.coulomb_torques == pytest.approx((0.3, 0.3), rel=0.05)
+    assert found.torque_lag == pytest.approx(0.02, abs=0.003)
+    assert found.linear.r2 > 0.99 and found.angular.r2 > 0.99
+
+
+def test_a_robot_20_times_heavier_than_the_file_says_within_2_percent():
+    friction = FrictionConfig(coulomb=(0.5, 0.5), viscous=(0.02, 0.02))
+    excitation, _ = _drive(true=HEAVY, friction=friction, lag=0.0, torque_limit=6.0)
+    assert max(_errors(_fit(excitation, HEAVY), HEAVY)) < 0.02
+
+
+@pytest.mark.parametrize('true', [PAPER, HEAVY], ids=['paper', 'heavy'])
+def test_with_the_plant_s_odometry_noise_within_10_percent(true):
+    excitation, _ = _drive(true=true, odometry=NOISE,
+                           torque_limit=20.0 if true is PAPER else 6.0)
+    found = _fit(excitation, true)
+    assert max(_errors(found, true)) < 0.10
+    assert excitation.noise == pytest.approx(NOISE.twist_std, rel=0.2)
+
+
+def test_the_drive_keeps_to_its_bounds_and_ends_at_rest():
+    config = IdentifyConfig(torque_max=2.0, radius=0.5, v_max=0.3, omega_max=1.0)
+    excitation, states = _drive(config=config)
+    _, torques, velocities = excitation.samples(('listen', 'excite', 'brake'))
+    assert np.max(np.abs(torques)) <= 2.0 + 1e-12
+    # Speeds: the bound plus what one period of full torque adds before the pull-back.
+    assert np.max(np.abs(states[:, 3])) < 0.3 * 1.25
+    assert np.max(np.abs(states[:, 4])) < 1.0 * 1.25
+    assert np.max(np.hypot(states[:, 0], states[:, 1])) <= 0.5
+    # It grew from small: the first 0.2 s of excitation torques are 5 % of the bound.
+    _, excited, _ = excitation.samples(('excite',))
+    assert np.max(np.abs(excited[:20])) < 0.05 * 2.0
+    assert excitation.done and excitation.reason == 'end'
+    assert np.all(np.abs(states[-1, 3:]) < 0.02) and excitation.step(99.0, states[-1]) == (0, 0)
+
+
+def test_a_drive_that_meets_its_radius_brakes():
+    excitation, states = _drive(config=IdentifyConfig(radius=0.01))
+    assert excitation.reason == 'radius' and excitation.done
+    assert np.all(np.abs(states[-1, 3:]) < 0.02)
+
+
+def test_refused_too_little_excitation(paper_drive):
+    excitation, _ = paper_drive
+    times, torques, velocities = excitation.samples()
+    with pytest.raises(IdentificationError, match='too little excitation'):
+        fit_model(times[:200], torques[:200], velocities[:200], PAPER, IdentifyConfig())
+    quiet = 1e-3 * velocities + 1e-3 * np.random.default_rng(0).normal(size=velocities.shape)
+    with pytest.raises(IdentificationError, match='too little excitation'):
+        fit_model(times, torques, quiet, PAPER, IdentifyConfig(), noise=(1e-3, 1e-3))
+
+
+def test_refused_a_residual_too_large(paper_drive):
+    excitation, _ = paper_drive
+    times, torques, velocities = excitation.samples()
+    shuffled = np.random.default_rng(1).permutation(torques)
+    with pytest.raises(IdentificationError, match='residual too large'):
+        fit_model(times, shuffled, velocities, PAPER, IdentifyConfig())
+
+
+def test_refused_estimates_that_are_not_physical(paper_drive):
+    excitation, _ = paper_drive
+    times, torques, velocities = excitation.samples()
+    with pytest.raises(IdentificationError, match='not physical'):
+        fit_model(times, -torques, velocities, PAPER, IdentifyConfig(min_r2=0.0))
+    tiny = dataclasses.replace(PAPER, wheel_radius=1e-5)
+    with pytest.raises(IdentificationError, match='not physical: mass'):
+        fit_model(times, torques, velocities, tiny, IdentifyConfig())
+
+
+def test_a_bad_identify_parameter_names_itself():
+    with pytest.raises(ConfigError, match='band'):
+        IdentifyConfig(band=(2.0, 1.0))
+    with pytest.raises(ConfigError, match='radius'):
+        load_experiment_config(None, {'identify': {'identify.radius': -1.0}})
+
+
+def test_the_tuned_file_carries_the_model_and_what_the_torque_limit_gives(
+        tmp_path, paper_drive):
+    from wmr_dualloop.tools.identify import write_identified
+    excitation, _ = paper_drive
+    found = _fit(excitation, PAPER)
+    base = load_experiment_config(CONFIG)
+    changes = tuned_parameters(found, base.force, IdentifyConfig())
+    out = tmp_path / 'identified.yaml'
+    write_identified(CONFIG, out, changes, found.lines())
+    config = load_experiment_config(str(out))
+    assert config.model.mass == pytest.approx(found.mass, rel=1e-3)
+    assert config.model.inertia == pytest.approx(found.inertia, rel=1e-3)
+    assert config.force.eso.initial_disturbance == (0.0, 0.0)
+    # Half the 40 N m of channel torque, less the Coulomb and viscous friction at v_max.
+    b, d, c = found.linear.parameters
+    assert config.force.limits.acceleration == pytest.approx(0.5 * b * 40.0 - c - d * 0.8,
+                                                             abs=1e-3)
+    assert config.scenario == base.scenario and config.motion == base.motion
+    assert out.read_text().startswith('# wmr-identify')
+
+
+def test_effort_joints_follow_joints_by_default():
+    settings = ForceNodeConfig(joints=('right_wheel', 'left_wheel'))
+    assert settings.effort_joints == ('right_wheel', 'left_wheel')
+    assert ForceNodeConfig(joints=('a', 'b'), effort_joints=('b', 'a')).effort_joints == \
+        ('b', 'a')
+    with pytest.raises(ConfigError, match='effort_joints'):
+        ForceNodeConfig(joints=('a', 'b'), effort_joints=('a', 'c'))
+
+
+def _tool(*args, env=None):
+    return subprocess.run([sys.executable, '-m', 'wmr_dualloop.tools.identify', *args],
+                          capture_output=True, text=True, cwd=ROOT, env=env, timeout=300)
+
+
+def test_dry_run_prints_the_bounds_and_does_not_drive():
+    done = _tool('--params-file', CONFIG, '--dry-run', '--duration', '12')
+    assert done.returncode == 0, done.stderr
+    assert '|tau| <= 20 N m' in done.stdout and '12 s of excitation' in done.stdout
+    bad = _tool('--params-file', CONFIG, '--out', 'x.yaml', '--duration', '1')
+    assert bad.returncode == 2 and 'identify.duration' in bad.stderr
+
+
+def _ode_robot_file(tmp_path):
+    """paper.yaml with the plant a friction-and-lag robot, without the paper's disturbance."""
+    with open(CONFIG, encoding='utf-8') as stream:
+        document = yaml.safe_load(stream)
+    plant = document['/**/plant_sim']['ros__parameters']
+    plant['disturbance']['sinusoid']['enabled'] = False
+    plant['disturbance']['pulse']['enabled'] = False
+    plant['plant'].update(torque_lag=0.02,
+                          friction={'coulomb': [0.3, 0.3], 'viscous': [0.05, 0.05]})
+    plant.update(start='pose', initial_pose=[1.0, -2.0, 0.5])
+    path = tmp_path / 'ode_robot.yaml'
+    path.write_text(yaml.safe_dump(document))
+    return str(path)
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_through_the_graph_against_plant_sim(tmp_path, monkeypatch):
+    """The identify node drives plant_sim in lockstep through odom and wheel_torques."""
+    from rclpy.parameter import Parameter
+
+    from wmr_dualloop.core.identification import fit_model as fit
+    from wmr_dualloop.nodes.identify_node import IdentifyNode
+    from wmr_dualloop.tools.identify import configs, file_parameters
+    path = _ode_robot_file(tmp_path)
+    graph = InProcessGraph(path, nodes=('plant_sim',), extra={'plant_sim': {
+        'wait_for_subscribers': 2}})
+    try:
+        values = file_parameters(path, {'identify.duration': 20.0})
+        node = IdentifyNode(context=graph.context, parameter_overrides=[
+            Parameter(k, value=list(v) if isinstance(v, tuple) else v)
+            for k, v in values.items()])
+        graph.executor.add_node(node)
+        assert graph.spin_until(lambda: node.ended is not None, timeout=240)
+        assert node.ended == 'end'
+        own, _, model = configs(values)
+        found = fit(*node.excitation.samples(), model, own, noise=node.excitation.noise)
+        assert max(_errors(found, PAPER)) < 0.02
+        # It started where the robot stood, not at the origin.
+        assert node.excitation._start[1:] == pytest.approx((1.0, -2.0))
+        graph.executor.remove_node(node)
+        node.destroy_node()
+    finally:
+        graph.close()
+
+
+def test_offline_from_a_recorded_tracking_run(tmp_path):
+    """A normal tracking run (the paper's rose without its disturbance, on the friction-and-
+    lag robot, 40 s) fitted from its recording: the controller's own torques excite enough."""
+    pytest.importorskip('rclpy')
+    from recording_support import trace_messages, write_recording
+
+    from wmr_dualloop.core.simulation import run_experiment
+    path = _ode_robot_file(tmp_path)
+    config = load_experiment_config(path, {'plant_sim': {'start': 'reference'}})
+    run = tmp_path / 'run.mcap'
+    write_recording(run, trace_messages(run_experiment(config, 40.0)), 173)
+    out = tmp_path / 'identified.yaml'
+    done = _tool('--from', str(run), '--params-file', path, '--out', str(out))
+    assert done.returncode == 0, done.stderr
+    assert 'mass     m = ' in done.stdout and 'R^2' in done.stdout
+    found = load_experiment_config(str(out)).model
+    assert max(_errors(found, PAPER)) < 0.02
+
+
+def test_the_paper_s_disturbed_run_is_refused():
+    """Its disturbance (8 sin + 10 cos N m on both channels) is a force the model does not
+    have: the fit explains almost none of the acceleration, and says so."""
+    from wmr_dualloop.core.simulation import run_experiment
+    config = load_experiment_config(CONFIG)
+    trace = run_experiment(config, 30.0)
+    with pytest.raises(IdentificationError, match='residual too large'):
+        fit_model(trace.time, trace.torques, trace.state[:, 3:], config.model,
+                  IdentifyConfig())

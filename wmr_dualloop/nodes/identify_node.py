@@ -1,0 +1,90 @@
+"""``identify``: the identification drive as a node, odometry -> wheel torques.
+
+Run by ``wmr-identify`` (:mod:`..tools.identify`), which gives it the parameter file's
+``model.*``, ``identify.*`` and the force controller's ``output``, ``joints``,
+``effort_joints`` and ``torque_limit``. Every ``odom`` is answered with one
+:meth:`~..core.identification.Excitation.step`, published through the force controller's
+own :class:`~.torque_output.TorqueOutput` (``wheel_torques`` or ``effort_commands``, stamped
+with the odometry's stamp): the robot is driven as the force controller will drive it. Time
+is the odometry's stamps (system clock or simulated, whichever the robot stamps with).
+
+It ends (:attr:`IdentifyNode.ended`) when the drive is done (``end``: the excitation's
+duration; ``radius``: the robot went farther than ``identify.radius``; ``interrupted``:
+:meth:`IdentifyNode.stop`, e.g. on Ctrl-C, after braking to rest), or, ``odometry``, when no
+odometry came for ``odometry_timeout`` wall seconds after the first: then the torques are
+set to zero at once (a brake needs the velocity) and published again at each check.
+"""
+
+import math
+import time
+
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+
+from ..core.identification import Excitation
+from . import MessageFilter, finite, listen, read_odometry
+from .parameters import ParameterSet
+from .torque_output import TorqueOutput
+
+CHECK_PERIOD = 0.05   # wall s between checks for silent odometry
+
+
+class IdentifyNode(Node):
+    """The :class:`~..core.identification.Excitation` on ``odom`` and the torque topic."""
+
+    NODE_NAME = 'identify'
+
+    def __init__(self, **kwargs):
+        super().__init__(self.NODE_NAME, **kwargs)
+        self.parameters = ParameterSet(self, self.NODE_NAME)
+        configs = self.parameters.configs
+        self.settings = settings = configs['node']
+        self.excitation = Excitation(configs['own'].identify, configs['model'],
+                                     settings.torque_limit)
+        self.output = TorqueOutput(self, settings)
+        self.ended = None
+        self._last_ns = None
+        self._last_wall = None
+        self.filter = MessageFilter(self)
+        listen(self, 'odom', self._on_odom, raw=True)
+        self.create_timer(CHECK_PERIOD, self._check, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def stop(self, reason='interrupted'):
+        """End the excitation: brake to rest on the next odometry, then end with ``reason``."""
+        self.excitation.stop(reason)
+
+    def _on_odom(self, raw):
+        ns, pose, velocity, _ = read_odometry(raw)
+        if not self.filter.check('odom', finite(pose + velocity), 'NaN or Inf') or \
+                not self.filter.check('odom', self._last_ns is None or ns > self._last_ns,
+                                      'stamp not after the last'):
+            return
+        if self._last_ns is None:
+            self.get_logger().info(f'first odom (stamp {ns / 1e9:.3f} s): driving')
+        self._last_ns, self._last_wall = ns, time.monotonic()
+        if self.ended == 'odometry':
+            return
+        torques = self.excitation.step(ns / 1e9, pose + velocity) if self.ended is None \
+            else (0.0, 0.0)
+        self.output.publish(ns, torques)
+        if self.ended is None and self.excitation.done:
+            self.ended = self.excitation.reason or 'end'
+
+    def _check(self):
+        if self._last_wall is None or self.ended not in (None, 'odometry'):
+            return
+        silent = time.monotonic() - self._last_wall
+        if silent > self.settings.odometry_timeout:
+            if self.ended is None:
+                self.get_logger().error(f'no odom for {silent:.2f} s: torques zero')
+                self.ended = 'odometry'
+            self.output.publish(self._last_ns, (0.0, 0.0))
+
+    @property
+    def started(self):
+        """Whether an odometry has come."""
+        return self._last_ns is not None
+
+    def distance(self):
+        """How far the robot went from its start at most [m] (nan before the first)."""
+        return self.excitation.farthest if self.started else math.nan
