@@ -16,3 +16,7 @@ class SolverError(WmrError, RuntimeError):
 class IdentificationError(WmrError, RuntimeError):
     """A model fit that cannot be trusted (too little excitation, too large a residual,
     estimates outside physical ranges); the message says which."""
+
+
+class SimulationError(WmrError, RuntimeError):
+    """A simulation's state stopped being finite (the run cannot go on)."""
