@@ -162,10 +162,13 @@ def test_the_tuned_file_carries_the_model_and_what_the_torque_limit_gives(
     assert config.model.mass == pytest.approx(found.mass, rel=1e-3)
     assert config.model.inertia == pytest.approx(found.inertia, rel=1e-3)
     assert config.force.eso.initial_disturbance == (0.0, 0.0)
-    # Half the 40 N m of channel torque, less the Coulomb and viscous friction at v_max.
+    # Half of the channel torque, less the Coulomb and viscous friction at v_max, unless
+    # the file's is lower.
     b, d, c = found.linear.parameters
-    assert config.force.limits.acceleration == pytest.approx(0.5 * b * 40.0 - c - d * 0.8,
-                                                             abs=1e-3)
+    assert config.force.limits.acceleration == base.force.limits.acceleration   # below
+    assert tuned_parameters(found, dataclasses.replace(base.force, torque_limit=2.0),
+                            IdentifyConfig())['force_controller']['limits.acceleration'] \
+        == pytest.approx(0.5 * b * 4.0 - c - d * 0.8, abs=1e-3)
     assert config.scenario == base.scenario and config.motion == base.motion
     assert out.read_text().startswith('# wmr-identify')
 
@@ -266,3 +269,10 @@ def test_the_paper_s_disturbed_run_is_refused():
     with pytest.raises(IdentificationError, match='residual too large'):
         fit_model(trace.time, trace.torques, trace.state[:, 3:], config.model,
                   IdentifyConfig())
+
+
+def test_a_torque_limit_that_cannot_beat_the_friction_is_refused(paper_drive):
+    excitation, _ = paper_drive
+    force = dataclasses.replace(load_experiment_config(CONFIG).force, torque_limit=0.2)
+    with pytest.raises(IdentificationError, match='does not overcome'):
+        tuned_parameters(_fit(excitation, PAPER), force, IdentifyConfig())

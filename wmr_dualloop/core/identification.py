@@ -102,6 +102,7 @@ from .plant import ModelConfig, split_wheel_torques, wheel_sum_difference
 from .validation import Validated, spec
 
 EXCITATION_SHARE = 0.8    # peak of each channel's excitation, of the wheel torque bound
+NEGATIVE_FRICTION = 0.05  # of the RMS acceleration: a friction term below it is not physical
 BOOTSTRAP_SAMPLES = 400
 BOOTSTRAP_SEED = 20
 LAG_GRID = (0.0, 0.005, 0.01, 0.02, 0.03, 0.05, 0.075, 0.1, 0.15, 0.2)   # T_a tried [s]
@@ -439,7 +440,7 @@ def fit_model(times, torques, velocities, model: ModelConfig, config: IdentifyCo
 
 def _check_channel(name, fit, config, scale):
     """Refuse a channel's fit that is poor or not physical; ``scale``: the RMS of its
-    acceleration (a friction term below -1 % of it is significantly negative)."""
+    acceleration (a friction term below -NEGATIVE_FRICTION of it is not physical)."""
     if fit.r2 < config.min_r2:
         raise IdentificationError(f'residual too large on the {name} channel: R^2 '
                                   f'{fit.r2:.2f}, {config.min_r2:g} needed')
@@ -447,7 +448,7 @@ def _check_channel(name, fit, config, scale):
         raise IdentificationError(f'not physical: the {name} channel\'s torque gain is '
                                   f'{fit.gain:.3g} (it must be positive)')
     for what, (lo, hi) in zip(('viscous', 'Coulomb'), fit.intervals[1:]):
-        if hi < -0.01 * scale:
+        if hi < -NEGATIVE_FRICTION * scale:
             raise IdentificationError(f'not physical: the {name} channel\'s {what} friction '
                                       f'is negative (interval [{lo:.3g}, {hi:.3g}])')
 
@@ -759,7 +760,8 @@ def tuned_parameters(identified: Identification, force, config: IdentifyConfig):
     - ``eso.torque_lag``: the identified drive lag, when it was fitted;
     - ``limits.acceleration`` and ``angular_acceleration``: what ``acceleration_margin`` of
       the torque limit gives each channel against the identified friction at
-      ``limits.v_max`` / ``omega_max`` (:meth:`Identification.acceleration_limits`).
+      ``limits.v_max`` / ``omega_max`` (:meth:`Identification.acceleration_limits`), or the
+      file's own where it is lower (a limit chosen below what the drives give stays).
     """
     acceleration, angular = identified.acceleration_limits(
         force.torque_limit, (force.limits.v_max, force.limits.omega_max),
@@ -769,9 +771,11 @@ def tuned_parameters(identified: Identification, force, config: IdentifyConfig):
             f'the torque limit {force.torque_limit:g} N m does not overcome the identified '
             f'friction at the velocity limits with a margin of {config.acceleration_margin:g}'
             f' (accelerations {acceleration:.3g} m/s^2, {angular:.3g} rad/s^2)')
+    limits = force.limits
     controller = {'eso.initial_disturbance': [0.0, 0.0],
-                  'limits.acceleration': round(acceleration, 3),
-                  'limits.angular_acceleration': round(angular, 3)}
+                  'limits.acceleration': round(min(acceleration, limits.acceleration), 3),
+                  'limits.angular_acceleration': round(min(angular,
+                                                           limits.angular_acceleration), 3)}
     if config.fit_lag:
         controller['eso.torque_lag'] = round(identified.torque_lag, 4)
     return {'shared': {'model.mass': round(identified.mass, 4),
