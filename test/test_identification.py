@@ -4,8 +4,10 @@ refusals, the written file, one run through the graph and the fit of a recorded 
 
 import dataclasses
 import os
+import signal
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -276,3 +278,62 @@ def test_a_torque_limit_that_cannot_beat_the_friction_is_refused(paper_drive):
     force = dataclasses.replace(load_experiment_config(CONFIG).force, torque_limit=0.2)
     with pytest.raises(IdentificationError, match='does not overcome'):
         tuned_parameters(_fit(excitation, PAPER), force, IdentifyConfig())
+
+
+def _plant_process(path, env, mode):
+    command = [sys.executable, '-m', 'wmr_dualloop.nodes.plant_sim_node', '--ros-args',
+               '--params-file', path, '-p', f'mode:={mode}', '-p', 'wait_for_subscribers:=1',
+               '-p', 'wait_for_drivers:=1']
+    return subprocess.Popen(command, env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, process_group=0)
+
+
+def _identify_process(path, out, env, duration):
+    return subprocess.Popen([sys.executable, '-m', 'wmr_dualloop.tools.identify',
+                             '--params-file', path, '--out', str(out), '--duration',
+                             str(duration)], env=env, cwd=ROOT, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+
+
+def _wait_for_driving(process, seconds):
+    """Let ``process`` drive for ``seconds`` after its first odometry (its log says when)."""
+    import select
+    deadline = time.monotonic() + 60.0
+    seen = ''
+    while time.monotonic() < deadline and 'first odom' not in seen:
+        ready, _, _ = select.select([process.stderr], [], [], 0.5)
+        if ready:
+            seen += process.stderr.readline()
+    assert 'first odom' in seen, seen
+    time.sleep(seconds)
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+@pytest.mark.parametrize('how', ['end', 'ctrl-c', 'robot dies'])
+def test_the_tool_s_exit_status_says_what_ended_the_drive(tmp_path, ros_env, how):
+    path = _ode_robot_file(tmp_path)
+    out = tmp_path / 'identified.yaml'
+    plant = _plant_process(path, ros_env, 'lockstep' if how == 'end' else 'realtime')
+    tool = _identify_process(path, out, ros_env, 6.0 if how == 'end' else 60.0)
+    try:
+        if how != 'end':
+            _wait_for_driving(tool, 3.0)
+            if how == 'ctrl-c':
+                tool.send_signal(signal.SIGINT)
+            else:
+                os.killpg(plant.pid, signal.SIGKILL)
+        stdout, stderr = tool.communicate(timeout=120)
+    finally:
+        for process in (plant, tool):
+            if process.poll() is None:
+                os.killpg(process.pid, signal.SIGKILL) if process is plant else process.kill()
+                process.wait()
+    expected = {'end': 0, 'ctrl-c': 130, 'robot dies': 5}[how]
+    assert tool.returncode == expected, stdout + stderr
+    if how == 'end':
+        assert max(_errors(load_experiment_config(str(out)).model, PAPER)) < 0.05
+        assert 'mass     m = ' in stdout
+    else:
+        assert not out.exists()
+        assert ('braking to rest' if how == 'ctrl-c' else 'no odom for') in stderr

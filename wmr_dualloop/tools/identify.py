@@ -19,9 +19,9 @@ lag, and ``limits.acceleration`` / ``angular_acceleration`` replaced
 reason, and nothing is written.
 
 Exit status: 0 done and written; 2 a configuration error; 3 the fit refused; 4 the robot left
-``identify.radius`` (braked; fitted if it can be trusted); 5 no odometry for
-``odometry_timeout`` (torques zero); 6 no odometry at all; 130 Ctrl-C (braked to rest,
-nothing written).
+``identify.radius`` (braked; fitted and written if the fit can be trusted); 5 no odometry for
+``odometry_timeout`` (torques zero, nothing written); 6 no odometry at all; 130 Ctrl-C
+(braked to rest, nothing written).
 """
 
 import argparse
@@ -208,7 +208,7 @@ def main(argv=None):
             reason, excitation = drive(values, ros_args)
             print(f'wmr-identify: drive ended ({reason}); farthest {excitation.farthest:.3f} m '
                   'from the start', file=sys.stderr)
-            if reason in ('interrupted', 'no odometry'):
+            if reason in ('interrupted', 'odometry', 'no odometry'):
                 return STATUS[reason]
             samples, noise = excitation.samples(), excitation.noise
         identified = fit_model(*samples, model, own, noise=noise)
