@@ -204,7 +204,12 @@ def test_a_velocity_controlled_robot_is_driven_by_the_lmpc_alone():
     assert np.all(np.isnan(trace.torques))
 
 
-def test_the_effort_array_carries_the_joint_state_torques_in_the_configured_order():
+@pytest.mark.parametrize('names, order', [
+    ({'effort_joints': ['right_wheel_joint', 'left_wheel_joint']}, slice(None, None, -1)),
+    # joints alone: effort_joints follows it (a robot whose joints have other names).
+    ({'joints': ['right_drive', 'left_drive']}, slice(None))], ids=['effort_joints', 'joints'])
+def test_the_effort_array_carries_the_joint_state_torques_in_the_configured_order(
+        names, order):
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
     efforts, joints = [], []
@@ -217,7 +222,7 @@ def test_the_effort_array_carries_the_joint_state_torques_in_the_configured_orde
             context=graph.context, parameter_overrides=overrides_from_file(
                 CONFIG, 'force_controller', {
                     'mode': 'lockstep', 'use_sim_time': True, 'output': 'effort_array',
-                    'effort_joints': ['right_wheel_joint', 'left_wheel_joint']}),
+                    **names}),
             cli_args=['--ros-args', '-r', '__node:=effort_controller'])
         graph.executor.add_node(second)
         node = graph.observer
@@ -233,5 +238,5 @@ def test_the_effort_array_carries_the_joint_state_torques_in_the_configured_orde
         graph.close()
     count = min(len(efforts), len(joints))
     assert count > 150
-    np.testing.assert_array_equal(np.array(efforts[:count])[:, ::-1], np.array(joints[:count]))
+    np.testing.assert_array_equal(np.array(efforts[:count])[:, order], np.array(joints[:count]))
     assert REASON_CODES['done'] == 9
