@@ -59,7 +59,9 @@ def _fit(excitation, true, config=IdentifyConfig()):
 
 
 def _errors(found, true):
-    return abs(found.mass / true.mass - 1.0), abs(found.inertia / true.inertia - 1.0)
+    errors = abs(found.mass / true.mass - 1.0), abs(found.inertia / true.inertia - 1.0)
+    print(f'm {found.mass:.4g} J {found.inertia:.4g}: off by {errors[0]:.2%}, {errors[1]:.2%}')
+    return errors
 
 
 @pytest.fixture(scope='module')

@@ -150,8 +150,8 @@ class IdentifyConfig(Validated):
                                     0.002, lo=0.0, lo_open=True, hi=1.0)
     doubling_time: float = spec('time in which the amplitude doubles while the response is '
                                 'below target [s]', 0.5, lo=0.05, hi=60.0)
-    response: float = spec('target RMS of the velocity response, of v_max / omega_max', 0.3,
-                           lo=0.01, hi=1.0)
+    response: float = spec('target RMS of the velocity response about a segment\'s '
+                           'operating speed, of that speed', 0.3, lo=0.01, hi=1.0)
     position_bandwidth: float = spec('natural frequency of the position loop about the start '
                                      '[rad/s]', 0.4, lo=0.0, hi=10.0)
     filter_cutoff: float = spec('cutoff of the fit\'s low-pass [Hz]', 4.0, lo=0.1, hi=100.0)
