@@ -55,11 +55,12 @@ TOPICS = {t.name: t for t in (
     Topic('link/desired_plan', 'trajectory_msgs/msg/MultiDOFJointTrajectory', 'command',
           'link (the simulated link)', 'the plans that got through, when they arrive; in '
           'lockstep an empty plan marks what is delivered'),
-    Topic('wheel_torques', 'sensor_msgs/msg/JointState', 'command', 'force_controller',
+    Topic('wheel_torques', 'sensor_msgs/msg/JointState', 'command', 'force_controller '
+          '(identify while wmr-identify drives)',
           '`joints`, effort [N m]; stamp = the measurement it answers'),
     Topic('effort_commands', 'std_msgs/msg/Float64MultiArray', 'command', 'force_controller '
-          '(`output: effort_array`)', 'the two torques in `effort_joints` order, for a '
-          'ros2_control effort group controller'),
+          '(`output: effort_array`; identify likewise)', 'the two torques in `effort_joints` '
+          'order (default: that of `joints`), for a ros2_control effort group controller'),
     Topic('cmd_vel', 'geometry_msgs/msg/TwistStamped', 'command', 'lmpc (remapped '
           '`desired_velocity`)', 'what a velocity-controlled robot (`robot: velocity`) takes'),
     Topic('reference', 'nav_msgs/msg/Odometry', 'state', 'lmpc',
