@@ -136,7 +136,7 @@ def test_malformed_messages_are_dropped_counted_and_never_reach_a_torque(force_n
     assert graph.spin_until(lambda: _answered(graph, 0.22), timeout=5)
     odom.publish(_odometry(0.215))                    # a stamp going backwards
     assert graph.spin_until(lambda: node.filter.dropped.get('odom', 0) == 2, timeout=5)
-    torques = node._efforts.effort
+    torques = node._torques.message.effort
     assert all(np.isfinite(torques)) and max(abs(t) for t in torques) <= 20.0
 
 

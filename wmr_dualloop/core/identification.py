@@ -152,8 +152,10 @@ class IdentifyConfig(Validated):
                                 'below target [s]', 0.5, lo=0.05, hi=60.0)
     response: float = spec('target RMS of the velocity response about a segment\'s '
                            'operating speed, of that speed', 0.3, lo=0.01, hi=1.0)
-    position_bandwidth: float = spec('natural frequency of the position loop about the start '
-                                     '[rad/s]', 0.4, lo=0.0, hi=10.0)
+    position_bandwidth: float = spec('gain of the position loops: the speed asked per metre '
+                                     'along the heading from the start, the turn rate per '
+                                     'radian of heading off a shuttle\'s [1/s]', 0.4, lo=0.0,
+                                     hi=10.0)
     filter_cutoff: float = spec('cutoff of the fit\'s low-pass [Hz]', 4.0, lo=0.1, hi=100.0)
     stick_speed: float = spec('wheel ground speed below which a wheel may stick: rows there '
                               '(and as far as the filter spreads them) are left out of the fit '
@@ -205,8 +207,6 @@ class Multisine:
         self.phases = -np.pi * np.arange(n) * (np.arange(n) + 1) / n
         grid = np.linspace(0.0, cycle, 4096, endpoint=False)
         self.scale = 1.0 / np.max(np.abs(self._raw(grid)))
-        # RMS of its integral (the velocity response of a pure gain b is b A times it).
-        self.integral_rms = self.scale * float(np.sqrt(np.sum(0.5 / self.frequencies ** 2)))
 
     def _raw(self, t):
         t = np.asarray(t, dtype=float)
@@ -273,10 +273,6 @@ class Identification:
         """Wheel Coulomb torque ``[from the linear, from the angular channel]`` [N m]."""
         return (self.linear.parameters[2] / (2.0 * self.linear.gain),
                 self.angular.parameters[2] / (2.0 * self.angular.gain))
-
-    def model(self, model: ModelConfig):
-        """``model`` with mass and inertia replaced."""
-        return dataclasses.replace(model, mass=self.mass, inertia=self.inertia)
 
     def acceleration_limits(self, torque_limit, velocity_limits, margin):
         """``(acceleration, angular_acceleration)`` the torque limit gives each channel with

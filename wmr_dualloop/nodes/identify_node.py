@@ -15,7 +15,6 @@ odometry came for ``odometry_timeout`` wall seconds after the first: then the to
 set to zero at once (a brake needs the velocity) and published again at each check.
 """
 
-import math
 import time
 
 from rclpy.clock import Clock, ClockType
@@ -84,7 +83,3 @@ class IdentifyNode(Node):
     def started(self):
         """Whether an odometry has come."""
         return self._last_ns is not None
-
-    def distance(self):
-        """How far the robot went from its start at most [m] (nan before the first)."""
-        return self.excitation.farthest if self.started else math.nan
