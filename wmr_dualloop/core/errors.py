@@ -13,5 +13,10 @@ class SolverError(WmrError, RuntimeError):
     """The QP backend failed, reported infeasibility or is not installed."""
 
 
+class IdentificationError(WmrError, RuntimeError):
+    """A model fit that cannot be trusted (too little excitation, too large a residual,
+    estimates outside physical ranges); the message says which."""
+
+
 class SimulationError(WmrError, RuntimeError):
     """A simulation's state stopped being finite (the run cannot go on)."""
