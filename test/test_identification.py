@@ -255,7 +255,7 @@ def test_offline_from_a_recorded_tracking_run(tmp_path):
     path = _ode_robot_file(tmp_path)
     config = load_experiment_config(path, {'plant_sim': {'start': 'reference'}})
     run = tmp_path / 'run.mcap'
-    write_recording(run, trace_messages(run_experiment(config, 40.0)), 173)
+    write_recording(run, trace_messages(run_experiment(config, 40.0)))
     out = tmp_path / 'identified.yaml'
     done = _tool('--from', str(run), '--params-file', path, '--out', str(out))
     assert done.returncode == 0, done.stderr

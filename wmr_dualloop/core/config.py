@@ -114,6 +114,7 @@ def check_inner_limits(limits, lmpc):
                               'inner loop would clamp what the outer loop plans (allowed: '
                               f'[{outer:g}, 100])')
 
+
 # Parameters naming a file relative to the parameter file that sets them (as a ROS launch
 # file's $(dirname) would): read_parameter_file makes them absolute, so a file and the MJCF
 # beside it work from any working directory.
