@@ -46,6 +46,7 @@ from typing import NamedTuple, Optional
 
 import numpy as np
 
+from .approach import Approach, ApproachConfig
 from .errors import ConfigError, SolverError
 from .kanayama import KanayamaConfig, KanayamaLaw
 from .lmpc import LmpcConfig, LmpcController, Plan, ReferenceWindow, onto_bounds
@@ -66,9 +67,12 @@ STALE = 'stale'
 WAITING = 'waiting'
 DONE = 'done'
 INNER_SILENT = 'inner_silent'
+APPROACH = 'approach'
 # Every reason an outer step can give, in the order of their numeric codes (status topics).
 REASONS = (STORED, START, PERIODIC, 'exhausted', 'deviation', FALLBACK, OVERRUN, STALE,
-           WAITING, DONE, INNER_SILENT)
+           WAITING, DONE, INNER_SILENT, APPROACH)
+# The controllers whose model is linearised about the reference, which the approach serves.
+LINEARISED = ('lmpc-triggered', 'lmpc', 'mpc')
 # The reasons of steps that rest instead of tracking (no error measured).
 RESTING = (STALE, WAITING, DONE, INNER_SILENT)
 
@@ -93,6 +97,7 @@ class MotionConfig(Validated):
     trigger: TriggerConfig = dataclasses.field(default_factory=TriggerConfig)
     kanayama: KanayamaConfig = dataclasses.field(default_factory=KanayamaConfig)
     nmpc: NmpcConfig = dataclasses.field(default_factory=NmpcConfig)
+    approach: ApproachConfig = dataclasses.field(default_factory=ApproachConfig)
 
 
 def check_period(config: MotionConfig, outer_period, inner_period):
@@ -154,6 +159,7 @@ class MotionController:
         self.period = period
         self._half_track = half_track
         self._command_ramp = command_ramp
+        self.approach = None
         self._configure(config)
         self._window = config.lmpc.prediction_horizon + 2
         self._grid = None
@@ -164,6 +170,12 @@ class MotionController:
         lmpc = config.lmpc
         self.predictor = _predictor(config, self.period, self._command_ramp)
         self.law = KanayamaLaw(config.kanayama) if self.predictor is None else None
+        if config.controller not in LINEARISED:
+            self.approach = None
+        elif self.approach is None:
+            self.approach = Approach(config.approach, self.period)
+        else:
+            self.approach.reconfigure(config.approach)
         self._budget = config.solve_budget or self.period
         self.usable_rows = min(lmpc.control_horizon, lmpc.constrained_steps)
         self.condition = SolutionCondition(config.trigger, self.period, self.usable_rows,
@@ -226,6 +238,8 @@ class MotionController:
         next step plans afresh from the current command, so the command does not jump."""
         self.trajectory = trajectory
         self._grid = None
+        if self.approach is not None:
+            self.approach.reset()
         self.restart(self.previous_command)
 
     def finished(self, t):
@@ -243,6 +257,9 @@ class MotionController:
     def reset(self, previous_command=(0.0, 0.0)):
         """:meth:`restart` and zero the counts of solves, failures and overruns."""
         self.restart(previous_command)
+        if self.approach is not None:
+            self.approach.reset()
+        self.approaches = 0  # outer steps driven by the approach law
         self.solves = 0
         self.failures = 0
         self.overruns = 0
@@ -297,6 +314,8 @@ class MotionController:
             nan = float('nan')
             return MotionOutput(command, error, now, False, PERIODIC, 0, nan, nan,
                                 time.perf_counter() - start, None)
+        if self.approach is not None and self.approach.update(error):
+            return self._approach_step(t, pose, error, now, start)
         window = ReferenceWindow(ref[2], ref[3:].T, ref[:2].T)
         reference_velocity = now[3:]
         steps = self.steps_since_solve + 1
@@ -346,6 +365,20 @@ class MotionController:
         if late is not None:
             self.plan, self.steps_since_solve = late, 0
         return output
+
+    def _approach_step(self, t, pose, error, reference, start):
+        """The :class:`MotionOutput` of a step of the approach phase (:mod:`.approach`): the
+        law's command, reached from the previous one within the increment bounds and kept
+        within the velocity bounds; the stored plan dropped, so the predictive controller
+        plans afresh from that command when the phase ends."""
+        bounds = self._bounds()
+        command = np.clip(self._toward(self.approach.step(t, pose, self.trajectory, bounds)),
+                          -bounds, bounds)
+        self.restart(command)
+        self.approaches += 1
+        nan = float('nan')
+        return MotionOutput(command, error, reference, False, APPROACH, 0, nan, nan,
+                            time.perf_counter() - start, None)
 
     def _bounds(self):
         return self.config.lmpc.velocity_bounds
