@@ -138,3 +138,38 @@ def test_after_an_inner_loop_outage_the_robot_reaches_the_path_again():
     assert trace.position_error()[int(12.0 / config.timing.inner_period)] > 3.0
     assert APPROACH in reasons
     assert_reached_within_bounds(config, trace, start=12.0)
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_a_restart_far_from_the_path_reaches_it_in_the_graph(graph_factory):
+    """``~/stop`` 10 s into the rose, then ``~/start`` with the curve anchored at the origin:
+    the reference starts over 4-5 m away, facing elsewhere, and the robot reaches it."""
+    from std_srvs.srv import Trigger
+    graph = graph_factory(extra={'plant_sim': {'duration': 36.0}})
+    node, lmpc, plant = graph.observer, graph.nodes['lmpc'], graph.nodes['plant_sim']
+    start, stop = (node.create_client(Trigger, f'/lmpc/{name}') for name in ('start', 'stop'))
+    assert graph.spin_until(lambda: start.service_is_ready() and stop.service_is_ready(),
+                            timeout=20)
+
+    def call(client):
+        future = client.call_async(Trigger.Request())
+        assert graph.spin_until(future.done, timeout=20) and future.result().success
+    assert graph.spin_until(lambda: (plant.step_index or 0) >= 1000, timeout=120)
+    call(stop)
+    stopped = plant.step_index
+    assert graph.spin_until(lambda: plant.step_index >= stopped + 200, timeout=60)
+    call(start)
+    samples = []
+
+    def sample():
+        ref = lmpc.motion.trajectory.sample((plant._stamp(plant.step_index) - lmpc.t_start) / 1e9)
+        samples.append(((plant._stamp(plant.step_index) - lmpc.t_start) / 1e9,
+                        np.hypot(ref.x - plant.plant.state[0], ref.y - plant.plant.state[1])))
+        return plant.done
+    assert graph.spin_until(sample, timeout=300)
+    times, error = np.array(samples).T
+    assert error[0] > 4.0
+    assert lmpc.motion.approaches > 0
+    assert converged_at(times, error) <= 20.0
+    assert error[-1] < 0.005

@@ -105,7 +105,7 @@ errors too."""
 REASON_CODES = {name: code for code, name in enumerate(REASONS)}
 """``reason`` of a motion step -> its code in ``lmpc_status`` (0 stored, 1 start, 2 periodic,
 3 exhausted, 4 deviation, 5 fallback, 6 overrun, 7 stale, 8 waiting, 9 done, 10
-inner_silent)."""
+inner_silent, 11 approach)."""
 
 PLANT_STATUS_FIELDS = ('stamp', 'latency', 'arrival_interval', 'publish_interval', 'applied',
                        'pulse_start', 'pulse_end')

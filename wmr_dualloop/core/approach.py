@@ -58,7 +58,7 @@ class ApproachConfig(Validated):
 
     enabled: bool = spec('drive a large error with the approach law (intercept and pursuit) '
                          'instead of the predictive controller (lmpc-triggered, lmpc, mpc)',
-                         True, kind=bool)
+                         True, kind=bool, live=True)
     engage_distance: float = spec('position error |e_p| above which the approach engages [m]',
                                   1.0, lo=0.0, lo_open=True, hi=1e3, live=True)
     engage_heading: float = spec('heading error |e_theta| above which the approach engages '

@@ -11,6 +11,11 @@
 4. returns the command ``eta_c = eta_r(k) - eta~(k)``.
 
 ``controller: lmpc`` and ``mpc`` solve every step; ``lmpc-triggered`` applies the condition.
+For these three, an error beyond what the linearised model takes (``approach.*``: a start far
+off, a restart or an outage the robot drifted through) is driven instead by the approach law
+of :mod:`.approach` (reason ``approach``, counted in ``approaches``), within the same velocity
+and increment bounds, until the error is small; the predictive controller then plans afresh
+from the command the law left.
 The baselines of docs/baselines.md: ``nmpc``, the nonlinear MPC of :mod:`.nmpc`, solves every
 step through the same steps (its plan takes the place of the QP's); ``kanayama``, the tracking
 law of :mod:`.kanayama`, has no plan: each step's command is the law's on this step's error,

@@ -13,7 +13,9 @@ holds the robot at rest until a ``std_srvs/Trigger`` call on ``~/start`` (``t_st
 newest odometry's stamp), and ``~/stop`` aborts a running
 trajectory (the command brought to rest within the increment bounds; ``~/start`` then starts
 it again from trajectory time 0). ``trajectory.anchor: start_pose`` moves the curve so that its
-pose at 0 is the robot's at ``t_start``.
+pose at 0 is the robot's at ``t_start``; with ``origin`` a (re)start may leave the robot metres
+off the reference, an error the motion controller's approach phase drives onto it
+(:mod:`..core.approach`; diagnostics ``approaching the reference``).
 
 **A path of your own** (``trajectory.name: topic``): ``trajectory`` (nav_msgs/Path, reliable,
 transient local: a path published before the node started still arrives), in the odometry
@@ -446,6 +448,7 @@ class LmpcNode(Node):
                   'trajectory_time_s': self._trajectory_time(self._latest[0])
                   if self._latest is not None and self.t_start is not None else math.nan,
                   'refused_paths': self.refused_paths,
+                  'approach_steps': self.motion.approaches,
                   'dropped': sum(self.filter.dropped.values())}
         if self.fault == STALE:
             return ERROR, f'no odometry for {odometry_age:.1f} s: holding at rest', values
@@ -459,7 +462,10 @@ class LmpcNode(Node):
             return OK, f'at rest, waiting for {waiting_for}', values
         if self.filter.dropped:
             return WARN, f'{self.state}; dropped messages: {self.filter.dropped}', values
-        return OK, 'trajectory done, at rest' if self.state == DONE else 'tracking', values
+        if self.state == DONE:
+            return OK, 'trajectory done, at rest', values
+        approaching = self.motion.approach is not None and self.motion.approach.engaged
+        return OK, 'approaching the reference' if approaching else 'tracking', values
 
 
 def main(args=None):
