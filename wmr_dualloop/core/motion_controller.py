@@ -260,7 +260,8 @@ class MotionController:
         self._configure(config)
 
     def reset(self, previous_command=(0.0, 0.0)):
-        """:meth:`restart` and zero the counts of solves, failures and overruns."""
+        """:meth:`restart`, leave the approach phase and zero the counts of solves,
+        failures, overruns and approach steps."""
         self.restart(previous_command)
         if self.approach is not None:
             self.approach.reset()
