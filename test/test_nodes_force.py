@@ -197,7 +197,10 @@ def test_the_realtime_plant_stops_applying_torques_that_stop_coming():
 
 def test_the_outer_loop_drops_malformed_odometry():
     from nav_msgs.msg import Odometry
-    graph = InProcessGraph(nodes=('lmpc',), extra={'lmpc': {'mode': 'lockstep'}})
+    # The odometry below is at the origin, 3 m from the rose's start: without the approach
+    # phase the LMPC plans on it, and its solves are what this test counts.
+    graph = InProcessGraph(nodes=('lmpc',), extra={'lmpc': {'mode': 'lockstep',
+                                                            'approach.enabled': False}})
     try:
         lmpc = graph.nodes['lmpc']
         odom = graph.observer.create_publisher(Odometry, 'odom', qos('state'))
@@ -221,9 +224,11 @@ def test_the_outer_loop_stops_commanding_motion_when_the_odometry_goes_stale():
 
     from wmr_dualloop.interfaces import LMPC_STATUS_FIELDS, REASON_CODES
     from wmr_dualloop.nodes import stamp_ns
+    # The odometry is at the origin, 3 m from the rose's start: the approach phase off, so
+    # that the step after the gap is the LMPC's fresh plan.
     graph = InProcessGraph(nodes=('lmpc',), extra={'lmpc': {
         'mode': 'realtime', 'use_sim_time': False, 'odometry_timeout': 0.3,
-        'inner_timeout': 0.0}})
+        'inner_timeout': 0.0, 'approach.enabled': False}})
     try:
         lmpc = graph.nodes['lmpc']
         odom = graph.observer.create_publisher(Odometry, 'odom', qos('state'))
