@@ -154,7 +154,7 @@ def test_the_force_controller_runs_the_pi_loop_with_the_eso_beside_it():
     model = ModelConfig()
     plant = Plant(PlantConfig(), Disturbance(DisturbanceConfig(), model.mass, model.inertia))
     plant.reset(np.zeros(5))
-    force = ForceController(ForceConfig(inner='pi'), model, 0.1)
+    force = ForceController(ForceConfig(inner='pi'), model, 0.1, 0.01)
     for j in range(301):
         if j % 20 == 0:     # a command every 0.2 s, as the outer loop sends them
             force.set_command(j * 0.01, [0.5, 0.3])
@@ -174,7 +174,7 @@ def test_a_command_renewed_every_inner_period_rises_at_the_rate_limit():
     # stretched by the rate limits (4 m/s^2, 10 rad/s^2) and replaced before it ends: linear
     # at the limit of the binding channel (v here; omega is scaled with it), it gets there in
     # about 0.8 / 4 = 0.2 s. (Restarted smoothsteps crawled: 0.026 m/s at 0.1 s.)
-    force = ForceController(ForceConfig(), ModelConfig(), 0.0)
+    force = ForceController(ForceConfig(), ModelConfig(), 0.0, 0.01)
     tracked = []
     for j in range(31):
         force.set_command(j * 0.01, [0.8, 1.0])
@@ -186,6 +186,39 @@ def test_a_command_renewed_every_inner_period_rises_at_the_rate_limit():
     np.testing.assert_allclose(tracked[10, 0], 0.3626, atol=1e-3)     # 4 m/s^2 since 0.01 s
     np.testing.assert_allclose(tracked[25, :2], [0.8, 1.0])
     assert tracked[19, 0] < 0.8
+
+
+def test_a_command_published_at_t_is_tracked_at_t():
+    # With no ramp (or one no longer than the 10 ms inner period) a command is a step taken at
+    # the inner step it arrives at. The rate limits stretch a small change to a ramp of
+    # microseconds; sampled at its start, it gave the command held before, one period late.
+    for ramp in (0.0, 0.01):
+        force = ForceController(ForceConfig(), ModelConfig(), ramp, 0.01)
+        force.step(0.0, [0.3, 0.2])                     # holds the measured velocity
+        for j, command in enumerate(([0.31, 0.2], [0.31, 0.25], [0.3, 0.24], [0.3, 0.24]), 1):
+            force.set_command(j * 0.01, command)
+            out = force.step(j * 0.01, [0.3, 0.2])
+            assert out.command == pytest.approx(tuple(command), abs=0.0)
+            assert out.command_rate == (0.0, 0.0)
+    # A longer ramp still starts from the value held: the paper's 0.1 s smoothstep.
+    force = ForceController(ForceConfig(), ModelConfig(), 0.1, 0.01)
+    force.step(0.0, [0.3, 0.2])
+    force.set_command(0.01, [0.31, 0.25])
+    assert force.step(0.01, [0.3, 0.2]).command == pytest.approx((0.3, 0.2), abs=0.0)
+    assert force.step(0.06, [0.3, 0.2]).command == pytest.approx((0.305, 0.225))
+
+
+def test_kanayama_at_the_inner_rate_is_tracked_at_the_step_of_its_command():
+    # The closed loop of the paper scenario: once the start's rate-limited rise is over, the
+    # command the inner loop tracks at step j is the one the law published at step j (before
+    # 2 s, the convergence asks for more than the rate limits: 1.54-1.61 s are limited).
+    from wmr_dualloop.tools.baselines import case_config
+    trace = run_experiment(case_config(load_experiment_config(PAPER), 'kanayama-100Hz',
+                                       'eso_aismc'), 5.0)
+    np.testing.assert_array_equal(trace.outer_time, trace.time)
+    after = trace.time >= 2.0
+    np.testing.assert_array_equal(trace.command[after], trace.outer_command[after])
+    assert np.abs(np.diff(trace.outer_command[after], axis=0)).max() > 1e-4   # it changes
 
 
 # -- Nonlinear MPC ---------------------------------------------------------------------------
@@ -397,7 +430,7 @@ CLOSED_LOOP_RMS_MM = {
     ('lmpc-triggered', 'eso_aismc'): 0.742, ('lmpc-triggered', 'pi'): 2.222,
     ('lmpc', 'eso_aismc'): 0.501, ('lmpc', 'pi'): 1.579,
     ('mpc', 'eso_aismc'): 2.775, ('mpc', 'pi'): 3.336,
-    ('kanayama-100Hz', 'eso_aismc'): 0.097, ('kanayama-100Hz', 'pi'): 0.204,
+    ('kanayama-100Hz', 'eso_aismc'): 0.049, ('kanayama-100Hz', 'pi'): 0.218,
     ('nmpc-ipopt', 'eso_aismc'): 0.508, ('nmpc-ipopt', 'pi'): 1.762,
     ('nmpc-sqp-qrqp', 'eso_aismc'): 0.509, ('nmpc-sqp-qrqp', 'pi'): 1.762,
 }

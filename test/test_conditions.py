@@ -129,7 +129,8 @@ def test_slip_lowers_the_distance_travelled_under_the_same_wheel_motion_by_its_r
 
     def distance(slip):
         p = plant(slip=(slip, slip))
-        force = ForceController(force_config, config.model, config.timing.command_ramp)
+        force = ForceController(force_config, config.model, config.timing.command_ramp,
+                                PERIOD)
         force.set_command(0.0, [0.5, 0.0])
         for j in range(1000):
             p.step(force.step(j * PERIOD, p.odometry()[3:]).torques, PERIOD)

@@ -99,7 +99,7 @@ def track_step(config: ForceConfig, seconds=4.0):
     disturbance = Disturbance(PAPER_DISTURBANCE, MODEL.mass, MODEL.inertia)
     plant = Plant(PlantConfig(), disturbance)
     plant.reset(np.zeros(5))
-    controller = ForceController(config, MODEL, ramp_time=0.1)
+    controller = ForceController(config, MODEL, ramp_time=0.1, period=0.01)
     log = []
     for j in range(int(seconds / 0.01)):
         if j % 20 == 0:     # the outer loop's period; a step in desired velocity at 0.5 s

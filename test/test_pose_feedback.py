@@ -65,7 +65,8 @@ def held_off_the_plan(config, poses, seconds=3.0):
     jumped 5 cm sideways at 1 s (what an unseen push does between two outer steps); the
     plan carries ``poses`` (the straight line) or none: the lateral offset at the end."""
     from wmr_dualloop.core.simulation import make_plant
-    force = ForceController(config.force, config.model, config.timing.command_ramp)
+    force = ForceController(config.force, config.model, config.timing.command_ramp,
+                            config.timing.inner_period)
     quiet = replaced(replaced(config, 'scenario.disturbance.sinusoid', enabled=False),
                      'scenario.disturbance.pulse', enabled=False)
     plant = make_plant(quiet)

@@ -41,7 +41,7 @@ def test_lmpc_commands_respect_their_bounds(error, heading, speed, turn, previou
        jump=st.tuples(st.floats(-2, 2, **finite), st.floats(-3, 3, **finite)),
        steps=st.integers(1, 30))
 def test_inner_loop_torques_are_finite_and_saturated(velocity, command, jump, steps):
-    controller = ForceController(FORCE, ModelConfig(), ramp_time=0.1)
+    controller = ForceController(FORCE, ModelConfig(), ramp_time=0.1, period=0.01)
     controller.set_command(0.0, command)
     for j in range(steps):
         if j == steps // 2:

@@ -107,7 +107,7 @@ def drive_robot(force, seconds, plan=None, stop_sending_at=None, start=(0.0, 0.0
         disturbance=dict_disturbance_off())
     plant = scenario_plant(scenario)
     plant.reset([0.0, 0.0, 0.0, *start])
-    controller = ForceController(force, ModelConfig(), 0.1)
+    controller = ForceController(force, ModelConfig(), 0.1, T)
     states, commands = [], []
     for j in range(int(round(seconds / T)) + 1):
         t = j * T
@@ -202,7 +202,7 @@ def test_a_loop_wound_up_by_a_brake_does_not_drive_the_robot_past_its_limits():
     peaks = {}
     for overspeed in (limits.overspeed, 10.0):     # the governor, and (far off) none
         force = ForceController(replaced(config, 'force.limits', overspeed=overspeed).force,
-                                config.model, 0.1)
+                                config.model, 0.1, T)
         plant = make_plant(config)
         plant.reset(np.array([0.0, 0.0, 0.0, 0.6, 0.3]))
         peak = np.zeros(2)

@@ -19,7 +19,13 @@ command arrives to the new command along the C^1 smoothstep::
 
     eta_c(t) = eta_0 + (eta_new - eta_0) S((t - t_0) / T_r),   S(u) = 3u^2 - 2u^3 on [0, 1]
 
-with ramp time ``T_r = timing.command_ramp`` (0 gives the raw step). The ramp delays the
+with ramp time ``T_r = timing.command_ramp`` (0 gives the raw step). A ramp no longer than
+one inner period ``T`` (``timing.inner_period``), whatever made it that long, is a step: the
+new command is tracked from the inner step it arrives at. Sampled every T, such a ramp hands
+the velocity loop the value held at its start and the new one only at the next step, which
+tracked every command one period late (the tracked command at step j was Kanayama's law's at
+j - 1 exactly; its paper-scenario RMS 0.104 mm against 0.046 mm without the delay). The ramp
+delays the
 command by T_r / 2 on average; the LMPC's model accounts for it (:mod:`.lmpc`), which is why the
 ramp time is a shared timing parameter rather than the inner loop's alone. The feed-forward
 derivative ``eta_c'(t) = (eta_new - eta_0) S'(u) / T_r`` is continuous and zero at both ends,
@@ -139,9 +145,10 @@ class ForceOutput(NamedTuple):
 class ForceController:
     """ESO + AISMC (or PI) for both channels with command smoothing and torque saturation."""
 
-    def __init__(self, config: ForceConfig, model: ModelConfig, ramp_time):
+    def __init__(self, config: ForceConfig, model: ModelConfig, ramp_time, period):
         self.config = config
         self.ramp_time = ramp_time
+        self.period = period
         gains = model.input_gains
         self._input_gains = tuple(float(g) for g in gains)
         self.observer = ExtendedStateObserver(config.eso, gains)
@@ -199,9 +206,12 @@ class ForceController:
         duration = self.ramp_time if ramp is None else ramp
         limited = max(abs(c - s) / r for c, s, r in zip(clamped, start, rates))
         if running and 1.5 * limited > duration:
-            self._ramp = (float(t), start, clamped, limited, linear_ramp)
+            shape, length = linear_ramp, limited
         else:
-            self._ramp = (float(t), start, clamped, max(duration, 1.5 * limited), smoothstep)
+            shape, length = smoothstep, max(duration, 1.5 * limited)
+        if length <= self.period * (1.0 + 1e-9):
+            length = 0.0    # a step (module docstring: a ramp within one inner period)
+        self._ramp = (float(t), start, clamped, length, shape)
 
     def _shaped(self, t):
         """``(command, rate)`` of the ramp at ``t``, as ``[v, omega]`` lists of floats."""

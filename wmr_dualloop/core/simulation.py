@@ -89,7 +89,8 @@ class ClosedLoop:
         self.plant = make_plant(config)
         self.odometry = scenario_odometry(config.scenario, config.timing.inner_period)
         timing = config.timing
-        self.force = ForceController(config.force, config.model, timing.command_ramp)
+        self.force = ForceController(config.force, config.model, timing.command_ramp,
+                                     timing.inner_period)
         self.motion = MotionController(config.motion, self.trajectory,
                                        config.model.half_track, timing.outer_period,
                                        timing.command_ramp, budget_clock='cpu')

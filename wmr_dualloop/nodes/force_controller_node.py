@@ -88,7 +88,8 @@ class ForceControllerNode(Node):
         if force.pose_feedback.enabled and settings.velocity_source == 'joint_states':
             raise ConfigError('pose_feedback.enabled needs the pose of odom: set '
                               'velocity_source: odometry, or pose_feedback.enabled: false')
-        self.controller = ForceController(force, model, timing.command_ramp)
+        self.controller = ForceController(force, model, timing.command_ramp,
+                                          timing.inner_period)
         self.parameters.on_change(lambda c: self.controller.reconfigure(c['own']))
         frames = configs['frames']
         if settings.output == 'effort_array':
