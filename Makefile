@@ -12,7 +12,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 $(STAMP): setup.py setup.cfg constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[ros,solvers,nmpc,campaign,viz,test]'
+	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[ros,solvers,nmpc,campaign,tune,viz,test]'
 	touch $(STAMP)
 
 # The paper's scenario through the real ROS graph (three processes, lockstep), recorded to

@@ -17,6 +17,7 @@ setup(
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', glob('config/*.yaml')),
         ('share/' + package_name + '/config/campaigns', glob('config/campaigns/*.yaml')),
+        ('share/' + package_name + '/config/tuning', glob('config/tuning/*.yaml')),
         ('share/' + package_name + '/config/foxglove', glob('config/foxglove/*.json')),
         # `ros2 run` looks in lib/<package>: colcon puts the console scripts there (setup.cfg),
         # pip puts them in bin/, so these shims make `ros2 run` work after `pip install .` too.
@@ -40,6 +41,8 @@ setup(
         'solvers': ['daqp', 'quadprog', 'osqp'],
         # wmr-campaign: runs on Dask distributed, writes its table as Parquet.
         'campaign': ['dask>=2024.1', 'distributed>=2024.1', 'pyarrow>=15'],
+        # wmr-tune: Optuna's study on the campaign's cluster (with the extra campaign).
+        'tune': ['optuna>=4.0'],
         # The live view: the Foxglove bridge (foxglove_node, wmr-launch --foxglove), and the
         # protocol client and process figures of its tests and wmr-foxglove-bench.
         'viz': ['foxglove-sdk>=0.30', 'websockets>=13', 'psutil>=5.9'],
@@ -66,6 +69,7 @@ setup(
             'wmr-condition-study = wmr_dualloop.tools.condition_study:main',
             'wmr-campaign = wmr_dualloop.tools.campaign:main',
             'wmr-campaign-bench = wmr_dualloop.tools.campaign_bench:main',
+            'wmr-tune = wmr_dualloop.tools.tune:main',
             'wmr-foxglove-bench = wmr_dualloop.tools.foxglove_bench:main',
             'wmr-baselines = wmr_dualloop.tools.baselines:main',
         ] + [f'{name} = wmr_dualloop.nodes.{name}:main' for name in NODE_EXECUTABLES],

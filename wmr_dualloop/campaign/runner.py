@@ -91,9 +91,10 @@ def _row(campaign, run, result):
             'config': json.dumps(dataclasses.asdict(run.config), sort_keys=True)}
 
 
-def run_campaign(campaign, out_dir, client):
+def run_campaign(campaign, out_dir, client, progress=True):
     """Run every run of ``campaign`` not yet in ``out_dir``'s store; return the
-    :class:`Outcome`. An exception (KeyboardInterrupt included) cancels what is left."""
+    :class:`Outcome`. An exception (KeyboardInterrupt included) cancels what is left.
+    ``progress``: a bar of the runs (on a terminal)."""
     store = RunStore(os.path.join(out_dir, 'runs'))
     finished = store.keys()
     todo = {}
@@ -106,7 +107,8 @@ def run_campaign(campaign, out_dir, client):
     futures = {client.submit(execute, run.sections, run.duration, key=f'wmr-run-{key}'): key
                for key, run in todo.items()}
     try:
-        with tqdm(total=len(futures), desc='campaign', unit='run', disable=None) as bar:
+        with tqdm(total=len(futures), desc='campaign', unit='run',
+                  disable=None if progress else True) as bar:
             for future in as_completed(list(futures)):
                 key = futures.pop(future)
                 if future.status == 'finished':

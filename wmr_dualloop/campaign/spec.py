@@ -155,7 +155,7 @@ def _named(where, items, keys):
     return items
 
 
-def _nominal(config, section, key):
+def configured_value(config, section, key):
     """The value of ``section``'s dotted ``key`` in ``config``."""
     if section == 'shared':
         obj = config
@@ -192,7 +192,7 @@ def _cell_runs(where, family, controller, base, duration):
     runs = []
     for seed in range(family['first_seed'], family['first_seed'] + family['runs_per_cell']):
         sampled = {section: {key: dist.sample(seed, f'{section}:{key}',
-                                              _nominal(base_config, section, key)
+                                              configured_value(base_config, section, key)
                                               if dist.relative else None)
                              for key, dist in params.items()}
                    for section, params in family['parameters'].items()}
