@@ -66,6 +66,7 @@ def test_the_shipped_tuning_specs_load_with_the_same_protocol():
      r'training.duration=5.0: expected seconds > 10'),
     ({'objective': {'statistic': 'mode'}}, r"objective.statistic='mode'"),
     ({'objective': {'metric': 'rms_m'}}, r"objective.metric: unknown metric 'rms_m'"),
+    ({'objective': {'across_families': 'sum'}}, r"objective.across_families='sum'"),
     ({'parameters': {'lmpc': {'trigger.kappa': {'low': 4.0, 'high': 0.5}}}},
      r'parameters.lmpc.trigger.kappa: needs low < high'),
     ({'parameters': {'lmpc': {'trigger.kappa': {'low': 0.0, 'high': 2.0, 'log': True}}}},
@@ -91,8 +92,8 @@ def test_the_cli_refuses_a_bad_spec_with_status_2(tmp_path, capsys):
 
 
 def test_the_objective_is_the_statistic_plus_a_penalty_per_failed_run_and_torque_bound():
-    def run(key, limit=20.0):
-        return types.SimpleNamespace(key=key, config=types.SimpleNamespace(
+    def run(key, limit=20.0, family='f'):
+        return types.SimpleNamespace(key=key, family=family, config=types.SimpleNamespace(
             force=types.SimpleNamespace(torque_limit=limit)))
 
     def row(rms, torque=5.0, converged=1.0, status='ok'):
@@ -112,6 +113,15 @@ def test_the_objective_is_the_statistic_plus_a_penalty_per_failed_run_and_torque
     bounded = evaluate(Objective(statistic='p75', torque_bound_penalty=1.0, torque_bound=5.0),
                        runs, rows, {})
     assert bounded['statistic'] == pytest.approx(5e-3) and bounded['torque_bound'] == 4
+    # Per family, then their geometric mean: medians 1.5 and 6 mm give 3 mm.
+    runs = [run('a'), run('b'), run('c', family='g'), run('d', family='g')]
+    rows = [row(1e-3), row(2e-3), row(4e-3), row(8e-3)]
+    across = evaluate(Objective(across_families='geometric_mean'), runs, rows, {})
+    assert across['statistic'] == pytest.approx(3e-3) and across['value'] == across['statistic']
+    assert evaluate(Objective(), runs, rows, {})['statistic'] == pytest.approx(3e-3)
+    runs[3].family = 'f'                          # per family: 2 and 4 mm
+    assert evaluate(Objective(across_families='geometric_mean'), runs, rows, {})[
+        'statistic'] == pytest.approx((2e-3 * 4e-3) ** 0.5)
 
 
 @pytest.mark.slow   # a Dask cluster, 3 + 1 trials

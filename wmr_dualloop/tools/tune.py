@@ -97,7 +97,8 @@ def report(spec, study, entry, held_out, rate, cluster):
              f's), held-out seeds {spec.held_out.first_seed}-'
              f'{spec.held_out.first_seed + spec.held_out.runs - 1} '
              f'({spec.held_out.duration:g} s); objective: {spec.objective.statistic} of '
-             f'{spec.objective.metric} + {spec.objective.failed_run_penalty:g} per failed run '
+             f'{spec.objective.metric} ({spec.objective.across_families} across families) + '
+             f'{spec.objective.failed_run_penalty:g} per failed run '
              f'+ {spec.objective.torque_bound_penalty:g} per run at the torque bound.', '',
              f'{len(counted(study))} trials counted of {len(trials)} in the study; this '
              f'command ran {rate["trials"]} in {rate["wall_time_s"]:.1f} s '

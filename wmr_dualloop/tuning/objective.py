@@ -3,14 +3,17 @@
 Over the trial's distinct runs (a family without random parameters is one run, whatever the
 seeds)::
 
-    J = stat({m_r : m_r finite}) + P_f n_failed + P_tau n_torque
+    J = S + P_f n_failed + P_tau n_torque
 
-with ``stat`` the spec's statistic (median, mean, max or a percentile) of the metric ``m``
-(0 when no run has a finite one), ``n_failed`` the runs that fail by the campaign's criteria
-(:mod:`wmr_dualloop.campaign.summary`: never converged, above a bound, non-finite, raised),
-``n_torque`` the runs whose peak wheel torque reaches the torque bound (the spec's, or the
-run's own ``force.torque_limit``: a loop pinned at its saturation), and ``P_f``, ``P_tau`` the
-spec's penalties in the metric's units.
+``S`` is the spec's statistic (median, mean, max or a percentile) of the metric ``m`` over the
+runs where it is finite (0 when none is): over all runs pooled (``across_families: pooled``),
+or per family and then the geometric mean of the families' (``geometric_mean``: each family
+weighs the same whatever its errors' scale, and a relative gain counts the same in every
+family; a family without a finite value is left out). ``n_failed`` counts the runs that fail
+by the campaign's criteria (:mod:`wmr_dualloop.campaign.summary`: never converged, above a
+bound, non-finite, raised), ``n_torque`` the runs whose peak wheel torque reaches the torque
+bound (the spec's, or the run's own ``force.torque_limit``: a loop pinned at its
+saturation), and ``P_f``, ``P_tau`` are the spec's penalties in the metric's units.
 """
 
 import math
@@ -35,23 +38,29 @@ def _statistic(name, values):
 
 
 def evaluate(objective, runs, rows, bounds):
-    """``{'value': J, 'statistic': stat, 'failed': n_failed, 'torque_bound': n_torque,
+    """``{'value': J, 'statistic': S, 'failed': n_failed, 'torque_bound': n_torque,
     'runs': distinct runs}`` of ``rows`` (the campaign's rows of ``runs``, in the same order)
     under the campaign's failure ``bounds``."""
     distinct = {}
     for run, row in zip(runs, annotate(rows, bounds)):
         distinct.setdefault(run.key, (run, row))
-    values, failed, torque = [], 0, 0
+    values, failed, torque = {}, 0, 0
     for run, row in distinct.values():
         metric = row.get(objective.metric)
+        family = values.setdefault(run.family, [])
         if metric is not None and math.isfinite(metric):
-            values.append(metric)
+            family.append(metric)
         failed += row['failed']
         bound = run.config.force.torque_limit if objective.torque_bound is None \
             else objective.torque_bound
         peak = row.get(TORQUE)
         torque += peak is not None and math.isfinite(peak) and peak >= bound * (1.0 - 1e-9)
-    statistic = _statistic(objective.statistic, values)
+    if objective.across_families == 'pooled':
+        statistic = _statistic(objective.statistic, [v for f in values.values() for v in f])
+    else:
+        logs = [math.log(max(_statistic(objective.statistic, f), 1e-300))
+                for f in values.values() if f]
+        statistic = math.exp(sum(logs) / len(logs)) if logs else 0.0
     value = statistic + objective.failed_run_penalty * failed \
         + objective.torque_bound_penalty * torque
     return {'value': value, 'statistic': statistic, 'failed': failed, 'torque_bound': torque,

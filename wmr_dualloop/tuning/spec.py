@@ -14,6 +14,8 @@ The spec (``config/tuning/*.yaml``; docs/tuning.md has the whole story)::
     objective:
       metric: rms_position_error_m           # a metric of the campaign's rows
       statistic: median                      # median, mean, max, or pNN (a percentile)
+      across_families: geometric_mean        # of the families' statistics (default: pooled,
+                                             #   the statistic over every run at once)
       failed_run_penalty: 0.01               # added per failed run (the campaign's criteria)
       torque_bound_penalty: 0.001            # added per run whose peak torque reaches
       torque_bound: 20.0                     #   this bound [N m] (default: its torque_limit)
@@ -48,10 +50,11 @@ from ..core.errors import ConfigError
 _TOP_KEYS = ('campaign', 'controller', 'families', 'training', 'held_out', 'trials',
              'sampler_seed', 'objective', 'parameters', 'description')
 _SEED_KEYS = ('first_seed', 'runs', 'duration')
-_OBJECTIVE_KEYS = ('metric', 'statistic', 'failed_run_penalty', 'torque_bound_penalty',
-                   'torque_bound')
+_OBJECTIVE_KEYS = ('metric', 'statistic', 'across_families', 'failed_run_penalty',
+                   'torque_bound_penalty', 'torque_bound')
 _RANGE_KEYS = ('low', 'high', 'log', 'integer')
 STATISTICS = ('median', 'mean', 'max')
+ACROSS_FAMILIES = ('pooled', 'geometric_mean')
 _PERCENTILE = re.compile(r'p(\d{1,2})$')
 
 
@@ -97,6 +100,7 @@ class Objective:
 
     metric: str = 'rms_position_error_m'
     statistic: str = 'median'
+    across_families: str = 'pooled'
     failed_run_penalty: float = 0.0
     torque_bound_penalty: float = 0.0
     torque_bound: float = None
@@ -225,9 +229,13 @@ def _objective(where, value):
     if statistic not in STATISTICS and not _PERCENTILE.match(str(statistic)):
         raise ConfigError(f'{where}.statistic={statistic!r}: expected '
                           f'{", ".join(STATISTICS)} or pNN (a percentile, p90)')
+    across = value.get('across_families', Objective.across_families)
+    if across not in ACROSS_FAMILIES:
+        raise ConfigError(f'{where}.across_families={across!r}: expected '
+                          f'{" or ".join(ACROSS_FAMILIES)}')
     bound = value.get('torque_bound')
     return Objective(
-        metric, statistic,
+        metric, statistic, across,
         float(_number(f'{where}.failed_run_penalty', value.get('failed_run_penalty', 0.0), 0)),
         float(_number(f'{where}.torque_bound_penalty', value.get('torque_bound_penalty', 0.0),
                       0)),
