@@ -189,3 +189,27 @@ def test_a_tiny_tuning_runs_resumes_after_an_interruption_and_writes_the_overrid
     # A larger budget continues the same study: one more trial, nothing else run again.
     assert main(['--spec', spec, '--workers', '1', '--out', out, '--trials', '4']) == 0
     assert len([t for t in journal_study(out).trials if t.state == TrialState.COMPLETE]) == 4
+
+
+@pytest.mark.slow   # loads the robustness campaign
+def test_the_tuned_entries_held_out_runs_are_the_robustness_campaigns():
+    """docs/tuning.md compares tuned and default controllers on held-out seeds: each shipped
+    spec's held-out runs, of the default and of the `-tuned` entry of robustness.yaml, are
+    that campaign's own runs, key for key, and no training run is."""
+    from wmr_dualloop.campaign.spec import load_campaign
+    robustness = load_campaign(os.path.join(REPO, 'config', 'campaigns', 'robustness.yaml'))
+    keys = {(r.family, r.controller, r.seed): r.key for r in robustness.runs}
+    entries = {c['name']: c['overrides'] for c in yaml.safe_load(open(os.path.join(
+        REPO, 'config', 'campaigns', 'robustness.yaml'), encoding='utf-8'))['controllers']}
+    directory = os.path.join(REPO, 'config', 'tuning')
+    tuned = 0
+    for name in sorted(os.listdir(directory)):
+        spec = load_tuning(os.path.join(directory, name))
+        controllers = {spec.controller: spec.overrides()}
+        if f'{spec.controller}-tuned' in entries:
+            controllers[f'{spec.controller}-tuned'] = entries[f'{spec.controller}-tuned']
+            tuned += 1
+        for run in spec.campaign(spec.held_out, controllers).runs:
+            assert run.key == keys[(run.family, run.controller, run.seed)]
+        assert spec.training.first_seed > max(seed for _, _, seed in keys)
+    assert tuned >= 1
