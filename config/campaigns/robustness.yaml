@@ -103,6 +103,34 @@ controllers:
       force_controller: {pose_feedback.enabled: true, eso.torque_lag: 0.025,
                          eso.linear.velocity_gain: 90.0, eso.angular.velocity_gain: 90.0,
                          aismc.delta: 0.1}
+  # Tuned by wmr-tune, every one by the same protocol (config/tuning/<name>.yaml,
+  # docs/tuning.md): the entry's overrides with the best of its 20 trials.
+  - name: kanayama-tuned
+    overrides:
+      shared: {timing.outer_period: 0.01, timing.command_ramp: 0.0}
+      lmpc: {controller: kanayama, kanayama.k_x: 39.66, kanayama.k_y: 96.94,
+        kanayama.k_theta: 62.52}
+  - name: kanayama-pi-tuned
+    overrides:
+      shared: {timing.outer_period: 0.01, timing.command_ramp: 0.0}
+      lmpc: {controller: kanayama, kanayama.k_x: 12.5, kanayama.k_y: 34.81,
+        kanayama.k_theta: 2.818}
+      force_controller: {inner: pi, pi.linear.proportional_gain: 53.22,
+        pi.linear.integral_gain: 3024.0, pi.angular.proportional_gain: 89.52,
+        pi.angular.integral_gain: 8160.0}
+  - name: lmpc-triggered-tuned
+    overrides:
+      lmpc:
+        controller: lmpc-triggered
+        lmpc.state_weights: [5.753, 22.97, 5.556]
+        lmpc.input_weight: 1.534
+        lmpc.laguerre_pole: 0.3814
+        lmpc.laguerre_terms: 8
+        trigger.kappa: 3.328
+      force_controller: {eso.linear.velocity_gain: 123.9, eso.linear.disturbance_gain: 6078.0,
+        eso.angular.velocity_gain: 26.02, eso.angular.disturbance_gain: 544.5,
+        aismc.linear.surface_gain: 1.328, aismc.angular.surface_gain: 7.729,
+        aismc.adaptation_rate: 0.9252}
 families:
   - name: model-mismatch
     description: the true robot differs from the controllers' nominal model
