@@ -184,6 +184,48 @@ controllers:
         eso.angular.velocity_gain: 26.02, eso.angular.disturbance_gain: 544.5,
         aismc.linear.surface_gain: 1.328, aismc.angular.surface_gain: 7.729,
         aismc.adaptation_rate: 0.9252}
+  - name: lmpc-triggered-pfr-h0.1-tuned
+    overrides:
+      shared: {timing.outer_period: 0.1, timing.command_ramp: 0.05}
+      lmpc:
+        controller: lmpc-triggered
+        plan_poses: reference
+        lmpc.prediction_horizon: 40
+        lmpc.control_horizon: 12
+        lmpc.dv_max: 0.1
+        lmpc.domega_max: 0.25
+        lmpc.laguerre_pole: 0.8944
+        lmpc.state_weights: [150.3, 238.0, 6.96]
+        trigger.kappa: 3.352
+      force_controller: {pose_feedback.enabled: true, pose_feedback.k_x: 29.36,
+        pose_feedback.k_y: 191.3, pose_feedback.k_theta: 22.86}
+  - name: nmpc-tuned
+    overrides:
+      lmpc:
+        controller: nmpc
+        lmpc.state_weights: [900.2, 632.1, 2.658]
+        lmpc.input_weight: 0.173
+        lmpc.prediction_horizon: 18
+  - name: lmpc-triggered-pff-h0.1-lag-tolerant-tuned
+    overrides:
+      shared: {timing.outer_period: 0.1, timing.command_ramp: 0.05}
+      lmpc:
+        controller: lmpc-triggered
+        plan_poses: feasible
+        lmpc.prediction_horizon: 40
+        lmpc.control_horizon: 12
+        lmpc.dv_max: 0.1
+        lmpc.domega_max: 0.25
+        lmpc.laguerre_pole: 0.8944
+        trigger.kappa: 2.549
+        lmpc.infeasible: relax
+        lmpc.increments_of: command
+        lmpc.linearisation: along_horizon
+        lmpc.state_weights: [56.3, 0.8384, 0.6685]
+      force_controller: {pose_feedback.enabled: true, eso.torque_lag: 0.025,
+        eso.linear.velocity_gain: 286.5, eso.angular.velocity_gain: 50.61,
+        aismc.delta: 0.1, pose_feedback.k_x: 20.38, pose_feedback.k_y: 64.92,
+        pose_feedback.k_theta: 5.309}
 families:
   - name: paper
     description: the paper's numerical experiment as config/paper.yaml has it
