@@ -19,6 +19,7 @@ setup(
         ('share/' + package_name + '/config/campaigns', glob('config/campaigns/*.yaml')),
         # The robots the package ships: each MJCF with its parameter file beside it.
         ('share/' + package_name + '/config/robots', glob('config/robots/*')),
+        ('share/' + package_name + '/config/tuning', glob('config/tuning/*.yaml')),
         ('share/' + package_name + '/config/foxglove', glob('config/foxglove/*.json')),
         # `ros2 run` looks in lib/<package>: colcon puts the console scripts there (setup.cfg),
         # pip puts them in bin/, so these shims make `ros2 run` work after `pip install .` too.
@@ -42,6 +43,8 @@ setup(
         'solvers': ['daqp', 'quadprog', 'osqp'],
         # wmr-campaign: runs on Dask distributed, writes its table as Parquet.
         'campaign': ['dask>=2024.1', 'distributed>=2024.1', 'pyarrow>=15'],
+        # wmr-tune: Optuna's study on the campaign's cluster (with the extra campaign).
+        'tune': ['optuna>=4.0'],
         # The live view: the Foxglove bridge (foxglove_node, wmr-launch --foxglove), and the
         # protocol client and process figures of its tests and wmr-foxglove-bench.
         'viz': ['foxglove-sdk>=0.30', 'websockets>=13', 'psutil>=5.9'],
@@ -70,6 +73,7 @@ setup(
             'wmr-condition-study = wmr_dualloop.tools.condition_study:main',
             'wmr-campaign = wmr_dualloop.tools.campaign:main',
             'wmr-campaign-bench = wmr_dualloop.tools.campaign_bench:main',
+            'wmr-tune = wmr_dualloop.tools.tune:main',
             'wmr-foxglove-bench = wmr_dualloop.tools.foxglove_bench:main',
             'wmr-baselines = wmr_dualloop.tools.baselines:main',
             'wmr-identify = wmr_dualloop.tools.identify:main',
