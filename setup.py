@@ -68,6 +68,6 @@ setup(
             'wmr-campaign-bench = wmr_dualloop.tools.campaign_bench:main',
             'wmr-foxglove-bench = wmr_dualloop.tools.foxglove_bench:main',
             'wmr-baselines = wmr_dualloop.tools.baselines:main',
-        ] + [f'{name} = wmr_dualloop.nodes.{name}:main' for name in NODE_EXECUTABLES],
+        ] + [f'{name} = wmr_dualloop.nodes.executable:main' for name in NODE_EXECUTABLES],
     },
 )

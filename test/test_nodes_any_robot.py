@@ -1,4 +1,4 @@
-"""The nodes on a user's robot: the clock check (the system-clock graph itself runs as
+"""The nodes on a user's robot: stamps on another clock (the system-clock graph itself runs as
 processes in test_launch.py), a robot that starts anywhere, a path of its own on the
 trajectory topic, ~/start and ~/stop, a velocity-controlled robot, the effort-array output."""
 
@@ -10,8 +10,8 @@ import pytest
 from conftest import CONFIG, InProcessGraph
 from wmr_dualloop.core.metrics import compute_metrics
 from wmr_dualloop.interfaces import LMPC_STATUS_FIELDS, REASON_CODES
-from wmr_dualloop.nodes import qos, set_stamp
-from wmr_dualloop.nodes.clock_check import PERSISTENCE, ClockCheck
+from wmr_dualloop.core.stamps import StampGate, StampLimits
+from wmr_dualloop.nodes import MessageFilter, qos, set_stamp
 
 pytestmark = pytest.mark.ros
 
@@ -25,7 +25,7 @@ def merged(*parts):
 
 
 class FakeNode:
-    """What ClockCheck uses of a node: use_sim_time and a logger that keeps the warnings."""
+    """What MessageFilter uses of a node: use_sim_time and a logger that keeps the warnings."""
 
     def __init__(self, use_sim_time):
         self.warnings = []
@@ -36,36 +36,37 @@ class FakeNode:
         return self._value
 
     def get_logger(self):
-        return type('Logger', (), {'warning': self.warnings.append})()
+        return type('Logger', (), {'warning': lambda _, text, **_kw: self.warnings.append(text)})()
 
 
-def feed(check, stamps, offset):
-    for stamp in stamps:
-        check.check(int(stamp * 1e9), int((stamp + offset(stamp)) * 1e9))
-
-
-@pytest.mark.parametrize('sim_time, base, fix', [
-    (False, 1.8e9, 'synchronise the two clocks'),   # two machines' system clocks, 3 s apart
-    (False, 0.0, 'set use_sim_time:=true'),         # a simulator's stamps, a node on wall time
+@pytest.mark.parametrize('sim_time, base, offset, fix', [
+    (False, 1.8e9, 3.0, 'synchronise the two clocks'),   # two machines' clocks, 3 s apart
+    (False, 0.0, 1.8e9, 'set use_sim_time:=true'),       # a simulator's stamps, a wall clock
+    (True, 1.8e9, -1.8e9 + 5.0, 'set use_sim_time:=false'),
 ])
-def test_the_clock_check_warns_once_when_the_clocks_disagree_for_good(sim_time, base, fix):
+def test_stamps_on_another_clock_are_dropped_with_one_line_saying_what_to_set(
+        sim_time, base, offset, fix):
     node = FakeNode(sim_time)
-    check = ClockCheck(node, 'odometry')
-    stamps = base + 10.0 + 0.01 * np.arange(int(PERSISTENCE / 0.01) + 50)
-    offset = (lambda s: 3.0) if base else (lambda s: 1.8e9)
-    feed(check, stamps[:int(PERSISTENCE / 0.01) - 10], offset)
-    assert not node.warnings                      # not before the disagreement persisted
-    feed(check, stamps[int(PERSISTENCE / 0.01) - 10:], offset)
+    drops = MessageFilter(node)
+    gate = StampGate(StampLimits())
+    stamps = base + 10.0 + 0.01 * np.arange(300)
+    accepted = [drops.stamp('odometry', gate, int(s * 1e9), int((s + offset) * 1e9), node)[0]
+                for s in stamps]
+    assert not any(accepted)
     assert len(node.warnings) == 1 and fix in node.warnings[0], node.warnings
+    assert sum(drops.counts().values()) == drops.dropped['odometry'] == 300
 
 
-def test_the_clock_check_takes_late_messages_for_late_messages():
+def test_a_backlog_within_the_limits_is_not_taken_for_another_clock():
     node = FakeNode(False)
-    check = ClockCheck(node, 'odometry')
-    stamps = 1.8e9 + 0.01 * np.arange(6000)       # a minute of odometry
-    # Every four seconds a 2 s backlog (a stalled process), in time between.
-    feed(check, stamps, lambda s: 2.0 if (s - 1.8e9) % 4.0 < 2.0 else 0.001)
-    assert not node.warnings and not check.warned
+    drops = MessageFilter(node)
+    gate = StampGate(StampLimits())
+    stamps = 1.8e9 + 0.01 * np.arange(6000)        # a minute of odometry
+    # Every four seconds a 0.4 s backlog (a stalled process), in time between.
+    lag = [0.4 if (s - 1.8e9) % 4.0 < 2.0 else 0.001 for s in stamps]
+    accepted = [drops.stamp('odometry', gate, int(s * 1e9), int((s + d) * 1e9), node)[0]
+                for s, d in zip(stamps, lag)]
+    assert all(accepted) and not node.warnings
 
 
 def eight(t):

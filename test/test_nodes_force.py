@@ -14,9 +14,10 @@ pytestmark = pytest.mark.ros
 
 
 def _force_graph(plan_wait):
-    """The force controller alone in realtime mode on the wall clock."""
+    """The force controller alone in realtime mode, on simulated time that no /clock moves
+    from 0 (the stamps its tests send are within its stamp limits of it)."""
     return InProcessGraph(nodes=('force_controller',), extra={'force_controller': {
-        'mode': 'realtime', 'plan_wait': plan_wait, 'use_sim_time': False}})
+        'mode': 'realtime', 'plan_wait': plan_wait, 'use_sim_time': True}})
 
 
 @pytest.fixture
@@ -40,7 +41,7 @@ def _publishers(graph):
 def _odometry(t, v=0.1):
     from nav_msgs.msg import Odometry
     msg = Odometry()
-    msg.header.frame_id = 'odom'
+    msg.header.frame_id, msg.child_frame_id = 'odom', 'base_link'
     set_stamp(msg.header.stamp, seconds_to_ns(t))
     msg.pose.pose.orientation.w = 1.0
     msg.twist.twist.linear.x = v
@@ -107,8 +108,8 @@ def test_odometry_read_from_cdr_matches_rclpy(frame, child):
     msg.twist.twist.linear.x, msg.twist.twist.angular.z = 0.4, -0.7
     msg.twist.twist.linear.y = msg.twist.twist.angular.x = 9.0     # not to be read
     msg.pose.covariance[0] = msg.twist.covariance[35] = 5.0
-    ns, pose, velocity, frame_id = read_odometry(serialize_message(msg))
-    assert frame_id == frame
+    ns, pose, velocity, frame_id, child_frame_id = read_odometry(serialize_message(msg))
+    assert (frame_id, child_frame_id) == (frame, child)
     assert ns == stamp_ns(msg.header.stamp) == 12_345_678_901
     assert pose == [1.25, -3.5, quaternion_to_yaw(msg.pose.pose.orientation)]
     assert velocity == [0.4, -0.7]

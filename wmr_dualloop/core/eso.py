@@ -47,6 +47,13 @@ affected). With ``torque_lag = T_a`` the observer integrates the lag's response:
 sub-step of length dt the applied torque is taken at its mean under the commanded torque
 held, ``tau_c + (tau_m - tau_c) T_a / dt (1 - e^(-dt / T_a))``, and ``tau_m`` moves on to
 ``tau_c + (tau_m - tau_c) e^(-dt / T_a)`` (the exact response, from 0 at the reset).
+
+Bounded work. A step integrates at most ``max_substeps`` sub-steps (1 s at the defaults): a
+longer gap between measurements (a sensor that paused, a stamp far ahead) is integrated over
+its last ``max_substeps * substep`` seconds, from the measurement interpolated there, and
+counted in :attr:`ExtendedStateObserver.truncated`. In fal's linear zone the error decays as
+``exp(-15 t)``, so what is left out of a gap that long had faded to below 1e-6 of itself; a
+stamp 15 years ahead otherwise meant 2e11 sub-steps, hours in one callback.
 """
 
 import dataclasses
@@ -87,6 +94,10 @@ class EsoConfig(Validated):
                         hi=10.0, live=True)
     substep: float = spec('longest Euler sub-step of the observer ODE [s]', 0.002, lo=1e-6,
                           hi=0.1)
+    max_substeps: int = spec('most Euler sub-steps of one step: a longer gap between two '
+                             'measurements is integrated over its last max_substeps * substep '
+                             'seconds only (the observer forgets faster than that), so no '
+                             'stamp makes a step take long', 500, kind=int, lo=1, hi=1000000)
     torque_lag: float = spec('time constant T_a of the first-order lag the observer assumes '
                              'from the commanded to the applied wheel torques [s]; 0: they '
                              'act at once (the paper)', 0.0, lo=0.0, hi=1.0)
@@ -102,6 +113,7 @@ class ExtendedStateObserver:
         self.input_gains = np.asarray(input_gains, dtype=float)
         self._gains = tuple(float(g) for g in input_gains)
         self.estimate = np.zeros(4)
+        self.truncated = 0   # steps whose gap was longer than max_substeps sub-steps
 
     def reset(self, velocity):
         """Start from the measured ``[v, omega]`` and the configured disturbance estimate."""
@@ -120,11 +132,18 @@ class ExtendedStateObserver:
         if elapsed <= 0:
             return self.estimate
         count = max(1, math.ceil(elapsed / cfg.substep - 1e-9))
+        measured = [float(measured_velocity[0]), float(measured_velocity[1])]
+        previous, self._previous = self._previous, measured
+        if count > cfg.max_substeps:
+            # Only the gap's last max_substeps sub-steps, from the measurement there.
+            self.truncated += 1
+            count = cfg.max_substeps
+            kept = count * cfg.substep / elapsed
+            previous = [m + (p - m) * kept for p, m in zip(previous, measured)]
+            elapsed = count * cfg.substep
         dt = elapsed / count
         gains = ((cfg.linear.velocity_gain, cfg.linear.disturbance_gain),
                  (cfg.angular.velocity_gain, cfg.angular.disturbance_gain))
-        measured = [float(measured_velocity[0]), float(measured_velocity[1])]
-        previous, self._previous = self._previous, measured
         sigma, delta = cfg.sigma, cfg.delta
         linear_zone = delta ** (1.0 - sigma)
         estimate = self.estimate.tolist()

@@ -9,6 +9,7 @@ and :mod:`wmr_dualloop.nodes.parameters` declares them as the nodes' parameters.
 import dataclasses
 
 from .errors import ConfigError
+from .stamps import StampLimits
 from .validation import Validated, spec
 
 MODES = ('lockstep', 'realtime')
@@ -36,6 +37,7 @@ class LmpcNodeConfig(Validated):
                                 'of planning against a robot nobody drives [s]; 0: no check '
                                 '(a robot without our force controller)', 0.5, lo=0.0,
                                 hi=60.0)
+    stamp_limits: StampLimits = dataclasses.field(default_factory=StampLimits)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -65,6 +67,7 @@ class ForceNodeConfig(Validated):
                                 'joint_states (wheel speeds w of joints: v = r (w_0 + w_1) / 2, '
                                 'omega = r (w_0 - w_1) / (2 R)); each message of that topic '
                                 'is answered', 'odometry', choices=('odometry', 'joint_states'))
+    stamp_limits: StampLimits = dataclasses.field(default_factory=StampLimits)
 
     def __post_init__(self):
         super().__post_init__()
@@ -100,6 +103,7 @@ class PlantNodeConfig(Validated):
                        'robot\'s driver does', 'simulation', choices=('simulation', 'system'))
     publish_joint_states: bool = spec('publish joint_states (wheel angles and speeds)', False,
                                       kind=bool)
+    stamp_limits: StampLimits = dataclasses.field(default_factory=StampLimits)
 
     def __post_init__(self):
         super().__post_init__()

@@ -6,7 +6,8 @@ A path is a list of positions ``(x_i, y_i)`` in the odometry frame, with or with
 **Timed** (times strictly increasing): pose i is due at trajectory time ``t_i``. x(t) and y(t)
 are interpolated by a quintic spline (scipy ``make_interp_spline``, C^4, so v_r, omega_r and
 their rates, which need the third derivative, are continuous; lower order for fewer than six
-poses), and :func:`~.trajectories.reference_from_derivatives` gives the reference. Before
+poses; a derivative beyond the spline's order is zero: two poses are a straight line at
+constant speed), and :func:`~.trajectories.reference_from_derivatives` gives the reference. Before
 ``t_0`` the reference holds the first pose at rest; after the last pose it is brought to rest
 along its last turn (:class:`~.trajectories.Finite`), then holds.
 
@@ -31,10 +32,12 @@ along its last turn (:class:`~.trajectories.Finite`), then holds.
 
 A path the robot cannot follow is refused with :class:`PathError`, whose one-line message
 names the pose and why: fewer than 2 poses, a non-finite value, times not strictly increasing
-(or some zero and some not), a repeated position, or a cusp (the path turning back by more than
-:data:`CUSP_ANGLE` between consecutive poses, or a timed path's speed falling to zero between
-them: reversing is not supported). Paths are in the odometry frame; a file path may be placed
-and anchored like a built-in curve (:func:`~.trajectories.make_trajectory`).
+(duplicate stamps included), a timed path whose last pose is due at or before its start (pose
+stamps are absolute times of the node clock, not times from the header's: stamps 2 ... 12 s
+on a clock at 20 s are all past), a repeated position, or a cusp (the path turning back by
+more than :data:`CUSP_ANGLE` between consecutive poses, or a timed path's speed falling to
+zero between them: reversing is not supported). Paths are in the odometry frame; a file path
+may be placed and anchored like a built-in curve (:func:`~.trajectories.make_trajectory`).
 """
 
 import csv
@@ -82,8 +85,23 @@ def path_from_poses(times, points, config, velocity_bounds=None):
             raise PathError(f'path pose {i}: time {times[i]:.9g} s does not follow '
                             f'{times[i - 1]:.9g} s (a timed path needs strictly increasing '
                             'stamps; an untimed one all zero)')
+        if times[-1] <= 0.0:
+            raise PathError(f'path pose {len(times) - 1}: due {-times[-1]:.9g} s before the '
+                            'path starts, as are all the others (a pose stamp is a time of the '
+                            'node clock, not one from the start)')
         return Finite(TimedPath(times, points), float(times[-1]), config)
     return UntimedPath(points, config, velocity_bounds)
+
+
+def path_from_stamps(stamps_ns, start_ns, points, config, velocity_bounds=None):
+    """The trajectory of a path whose poses are stamped ``stamps_ns`` (n,) (integer ns of the
+    node clock; all zero or None: untimed), started at the node time ``start_ns``: a timed
+    pose is due at trajectory time ``(stamp - start) / 1e9``. :class:`PathError` as
+    :func:`path_from_poses`."""
+    if stamps_ns is None or not np.any(stamps_ns):
+        return path_from_poses(None, points, config, velocity_bounds)
+    times = (np.asarray(stamps_ns, dtype=np.int64) - int(start_ns)) / 1e9
+    return path_from_poses(times, points, config, velocity_bounds)
 
 
 def _check_turns(points):
@@ -103,6 +121,13 @@ def _spline_order(count):
     return min(5, count - 1)
 
 
+def _derivatives(spline):
+    """The first three derivatives of ``spline``; those beyond its order are zero."""
+    def zero(t):
+        return np.zeros((np.size(t), 2))
+    return [spline.derivative(n) if n <= spline.k else zero for n in (1, 2, 3)]
+
+
 class TimedPath:
     """Positions due at given trajectory times, splined; at rest before the first."""
 
@@ -111,7 +136,7 @@ class TimedPath:
     def __init__(self, times, points):
         self.times = np.asarray(times, dtype=float)
         self.spline = make_interp_spline(self.times, points, k=_spline_order(len(times)))
-        self._derivatives = [self.spline.derivative(n) for n in (1, 2, 3)]
+        self._derivatives = _derivatives(self.spline)
         dense = np.linspace(self.times[0], self.times[-1], 20 * len(self.times))
         speed = np.hypot(*self._derivatives[0](dense).T)
         stopped = np.nonzero(speed < 1e-3 * max(speed.max(), 1e-9))[0]
@@ -165,7 +190,7 @@ class UntimedPath:
         self._s = np.linspace(0.0, self.length, count)
         resampled = rough(np.interp(self._s, arc, u))
         self.spline = make_interp_spline(self._s, resampled, k=5 if count > 5 else count - 1)
-        self._d = [self.spline.derivative(n) for n in (1, 2, 3)]
+        self._d = _derivatives(self.spline)
         self._curvature = self.curvature(self._s)
 
     def curvature(self, s):

@@ -12,11 +12,17 @@ the QP optimum (the problem is strictly convex), and the backend is not called. 
 backends get CSC matrices. A failed or infeasible solve (qpsolvers' ``QPError``, or no solution
 found) raises :class:`SolverError`; any other exception is a bug and propagates.
 
+What a backend warns during a solve (Clarabel's ``UserWarning: Clarabel.rs terminated with
+status PrimalInfeasible``, which a relaxed corner solve meets) is caught here, counted in
+:attr:`QpSolver.warnings` and handed to the handler set with :func:`report_warnings_to` (a
+node's logger), instead of going raw to stderr past the node's log.
+
 qpsolvers is imported on first use: it loads every installed backend (most of a second), which
 a process that never solves (the force controller, the plant) should not pay at start-up.
 """
 
 import time
+import warnings
 from typing import NamedTuple
 
 import numpy as np
@@ -26,6 +32,13 @@ from .errors import ConfigError, SolverError
 # Backends that take an initial guess; the others ignore or warn about ``initvals``.
 _WARM_STARTABLE = frozenset({'osqp', 'proxqp', 'qpswift', 'scs'})
 _FEASIBILITY_TOLERANCE = 1e-9
+_handler = [None]   # called with the text of each backend warning; None: Python's warnings
+
+
+def report_warnings_to(handler):
+    """Hand the text of every backend warning to ``handler(text)`` (None: back to Python's
+    ``warnings``)."""
+    _handler[0] = handler
 
 
 class QpResult(NamedTuple):
@@ -55,6 +68,7 @@ class QpSolver:
         self._qpsolvers = qpsolvers
         self._sparse = name in qpsolvers.sparse_solvers and name not in qpsolvers.dense_solvers
         self._previous = None
+        self.warnings = 0   # backend warnings caught during solves
 
     def solve(self, p, q, g=None, h=None, a=None, b=None):
         """Return the :class:`QpResult` of the problem, or raise :class:`SolverError`."""
@@ -71,13 +85,26 @@ class QpSolver:
             a = None if a is None else sparse.csc_matrix(a)
         initvals = self._previous if self.name in _WARM_STARTABLE else None
         try:
-            solution = qpsolvers.solve_problem(qpsolvers.Problem(p, q, g, h, a, b),
-                                               solver=self.name, initvals=initvals)
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter('always')
+                solution = qpsolvers.solve_problem(qpsolvers.Problem(p, q, g, h, a, b),
+                                                   solver=self.name, initvals=initvals)
         except qpsolvers.exceptions.QPError as exc:
             # qpsolvers turns what a backend raises about the problem into these; anything
             # else is a bug, and propagates.
             raise SolverError(f'{self.name} failed: {exc}') from exc
+        finally:
+            self._report(caught)
         if not solution.found or solution.x is None or not np.all(np.isfinite(solution.x)):
             raise SolverError(f'{self.name} found no solution (infeasible or not converged)')
         self._previous = solution.x
         return QpResult(solution.x, self.name, time.perf_counter() - start)
+
+    def _report(self, caught):
+        self.warnings += len(caught)
+        for record in caught:
+            if _handler[0] is None:
+                warnings.warn_explicit(record.message, record.category, record.filename,
+                                       record.lineno)
+            else:
+                _handler[0](f'{self.name}: {record.message}')

@@ -21,21 +21,64 @@ SPIN_TIMEOUT = 0.1   # s: longest a stop request waits for the spin loop to noti
 
 
 class MessageFilter:
-    """Counts and logs (throttled) the messages a node drops as malformed, so that none of them
-    reaches a control law: ``check(what, ok, why)`` returns ``ok``."""
+    """Counts and logs the messages a node drops as malformed, so that none of them reaches a
+    control law: ``check(what, ok, why)`` returns ``ok``.
+
+    Without a ``kind`` the log is throttled; with one (a hostile stamp, a wrong frame) only
+    the first of each ``(what, kind)`` is logged, with its value, and every one is counted in
+    :attr:`kinds`, which the node reports on ``/diagnostics`` (:meth:`counts`).
+    """
 
     def __init__(self, node, throttle=5.0):
         self._logger = node.get_logger()
         self._throttle = throttle
         self.dropped = {}
+        self.kinds = {}
 
-    def check(self, what, ok, why):
+    def check(self, what, ok, why, kind=None):
         """Count and log ``what`` as dropped for ``why`` unless ``ok``; return ``ok``."""
         if not ok:
             self.dropped[what] = self.dropped.get(what, 0) + 1
-            self._logger.warning(f'dropped {what}: {why} ({self.dropped[what]} so far)',
-                                 throttle_duration_sec=self._throttle)
+            if kind is None:
+                self._logger.warning(f'dropped {what}: {why} ({self.dropped[what]} so far)',
+                                     throttle_duration_sec=self._throttle)
+                return ok
+            count = self.kinds[what, kind] = self.kinds.get((what, kind), 0) + 1
+            if count == 1:
+                self._logger.warning(f'dropped {what} ({kind}): {why}; the next ones of this '
+                                     'kind are only counted (dropped_* on /diagnostics)')
         return ok
+
+    def frames(self, what, frame_id, child_frame_id, frames):
+        """Whether an odometry's frames are ``frames.odom`` -> ``frames.base_link`` (else
+        dropped, kind ``frame``)."""
+        return self.check(what, (frame_id, child_frame_id) == (frames.odom, frames.base_link),
+                          f'frames {frame_id!r} -> {child_frame_id!r}, expected '
+                          f'{frames.odom!r} -> {frames.base_link!r}', 'frame')
+
+    def stamp(self, what, gate, ns, now_ns, node=None):
+        """Judge the stamp ``ns`` with the :class:`~..core.stamps.StampGate` ``gate`` at the
+        time ``now_ns``: ``(accepted, repeat)``. A refused stamp is dropped with its kind; the
+        first of a kind far from the clock of ``node`` (when given: its time is ``now_ns``)
+        says what to set if the node and the sender run on different clocks
+        (:func:`.clock_check.clock_advice`)."""
+        from ..core.stamps import BACKWARDS, REPEAT
+        from .clock_check import clock_advice
+        last = gate.last_ns
+        verdict = gate.judge(ns, now_ns)
+        if verdict in (None, REPEAT):
+            return True, verdict == REPEAT
+        why = gate.describe(verdict, ns, now_ns, last)
+        if node is not None and verdict != BACKWARDS and (what, verdict) not in self.kinds:
+            advice = clock_advice(ns / 1e9, now_ns / 1e9,
+                                  bool(node.get_parameter('use_sim_time').value), what)
+            why += '' if advice is None else f' ({advice})'
+        self.check(what, False, why, verdict)
+        return False, False
+
+    def counts(self):
+        """``{'dropped_<what>_<kind>': count}`` of the drops of a kind, for diagnostics."""
+        return {f'dropped_{what}_{kind}': count for (what, kind), count in self.kinds.items()}
 
 
 def finite(values):
@@ -78,7 +121,8 @@ _CDR_KINDS = {b'\x00\x00': '>', b'\x00\x01': '<'}   # plain CDR, big / little en
 
 
 def read_odometry(raw):
-    """``(stamp_ns, [x, y, theta], [v, omega], frame_id)`` of a serialized nav_msgs/Odometry.
+    """``(stamp_ns, [x, y, theta], [v, omega], frame_id, child_frame_id)`` of a serialized
+    nav_msgs/Odometry.
 
     The controllers read only these numbers of each odometry message; taking them from the
     CDR bytes at their offsets costs a few microseconds where building the Python message
@@ -93,7 +137,7 @@ def read_odometry(raw):
         pose, twist = msg.pose.pose, msg.twist.twist
         return (stamp_ns(msg.header.stamp),
                 [pose.position.x, pose.position.y, quaternion_to_yaw(pose.orientation)],
-                [twist.linear.x, twist.angular.z], msg.header.frame_id)
+                [twist.linear.x, twist.angular.z], msg.header.frame_id, msg.child_frame_id)
     # Offsets count from the end of the 4-byte encapsulation header; the header's stamp and
     # frame_id, then child_frame_id (strings: uint32 length with the NUL, aligned to 4), then
     # pose.pose (7 doubles, aligned to 8), pose.covariance (36), twist.twist (6), ...
@@ -101,11 +145,12 @@ def read_odometry(raw):
     frame_id = bytes(raw[16:16 + max(length - 1, 0)]).decode('utf-8', 'replace')
     offset = (12 + length + 3) & ~3
     (length,) = struct.unpack_from(order + 'I', raw, 4 + offset)
+    child = bytes(raw[8 + offset:8 + offset + max(length - 1, 0)]).decode('utf-8', 'replace')
     offset = (offset + 4 + length + 7) & ~7
     x, y, _, qx, qy, qz, qw = struct.unpack_from(order + '7d', raw, 4 + offset)
     v, = struct.unpack_from(order + 'd', raw, 4 + offset + 344)
     omega, = struct.unpack_from(order + 'd', raw, 4 + offset + 384)
-    return header_stamp_ns(raw), [x, y, _yaw(qx, qy, qz, qw)], [v, omega], frame_id
+    return header_stamp_ns(raw), [x, y, _yaw(qx, qy, qz, qw)], [v, omega], frame_id, child
 
 
 def header_stamp_ns(raw):
@@ -195,48 +240,112 @@ def spin(executor, stopped, context=None):
         executor.spin_until_future_complete(never, timeout_sec=SPIN_TIMEOUT)
 
 
+class Interrupted(BaseException):
+    """A stop signal that came before the node process spins (a BaseException, like
+    KeyboardInterrupt, so that no ``except Exception`` on the way swallows it)."""
+
+
+class StopSignals:
+    """SIGINT and SIGTERM of a node process, from its first instant to its end.
+
+    Until :meth:`spinning`, a signal raises :class:`Interrupted` wherever the process is
+    (importing rclpy and numpy, ``rclpy.init``, building the node: a second or more), which the
+    entry point turns into a clean exit; from then on it only sets a flag that the spin loop
+    checks between callbacks (rclpy's own handler would shut the context down under a running
+    callback, whose next publish then fails with a FATAL "publisher's context is invalid").
+    """
+
+    def __init__(self):
+        import signal
+        import sys
+        self.received = []
+        self._raising = True
+        self._previous = {number: signal.signal(number, self._handle)
+                          for number in (signal.SIGINT, signal.SIGTERM)}
+        # Raised where Python cannot propagate it (a finaliser, a callback from C), it would
+        # be printed as "Exception ignored"; the flag stops the process all the same.
+        self._unraisable = sys.unraisablehook
+        sys.unraisablehook = self._ignore_interrupted
+
+    def _ignore_interrupted(self, unraisable):
+        if not isinstance(unraisable.exc_value, Interrupted):
+            self._unraisable(unraisable)
+
+    def _handle(self, number, _frame):
+        self.received.append(number)
+        if self._raising:
+            self._raising = False
+            raise Interrupted
+
+    def spinning(self):
+        """From now on a signal only sets the flag (:attr:`received`)."""
+        self._raising = False
+
+    def restore(self):
+        """Put back the handlers found at construction."""
+        import signal
+        import sys
+        for number, handler in self._previous.items():
+            signal.signal(number, handler)
+        sys.unraisablehook = self._unraisable
+
+
+_signals = []   # the process's StopSignals, once a node executable has installed them
+
+
+def stop_signals():
+    """The process's :class:`StopSignals`, installed at the first call."""
+    if not _signals:
+        _signals.append(StopSignals())
+    return _signals[0]
+
+
 def main_loop(node_class, args=None):
     """``main`` of a node executable, after the Jazzy ``composed.py`` pattern: init, build the
     node, spin, destroy the node, ``try_shutdown``.
 
-    SIGINT and SIGTERM only set a flag that the spin loop checks between callbacks (rclpy's
-    own handler would shut the context down under a running callback, whose next publish then
-    fails with a FATAL "publisher's context is invalid"), so a stop always ends with status 0
-    and no traceback. ``-p`` values of the command line win over every parameter file
-    (:mod:`.arguments`); a parameter file whose section for this node holds a parameter the
-    node does not have, or a ``-p`` the node does not have, is refused. A configuration error
-    ends the process with status 2 and one line naming the parameter.
+    SIGINT or SIGTERM at any moment ends the process within a spin timeout with status 0 and
+    no traceback (:class:`StopSignals`; :mod:`.executable` installs them before the node's
+    imports). ``-p`` values of the command line win over every parameter file
+    (:mod:`.arguments`); a parameter file that cannot be read, whose section for this node
+    holds a parameter the node does not have, or a ``-p`` the node does not have, is refused.
+    A configuration error ends the process with status 2 and one line naming the parameter.
     """
-    import signal
     import sys
-
-    import rclpy
-    from rclpy.signals import SignalHandlerOptions
-
-    from ..core.errors import ConfigError
-    from .arguments import command_line_overrides
     argv = list(sys.argv if args is None else args)
-    stop = []
-    previous = {number: signal.signal(number, lambda n, _frame: stop.append(n))
-                for number in (signal.SIGINT, signal.SIGTERM)}
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    signals = stop_signals()
     node = None
     try:
-        overrides = command_line_overrides(argv, node_class.NODE_NAME)
-        node = node_class(parameter_overrides=overrides)
-        executor = make_executor()
-        executor.add_node(node)
+        import rclpy
+        from rclpy.signals import SignalHandlerOptions
+
+        from ..core.errors import ConfigError
+        from .arguments import command_line_overrides
         try:
-            spin(executor, lambda: bool(stop))
+            overrides = command_line_overrides(argv, node_class.NODE_NAME)
+            try:
+                rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+            except RuntimeError as exc:   # rclpy's RCLError: arguments rcl refuses
+                raise ConfigError(' '.join(str(exc).split(', at ')[0].split())) from None
+            node = node_class(parameter_overrides=overrides)
+            executor = make_executor()
+            executor.add_node(node)
+            signals.spinning()
+            try:
+                spin(executor, lambda: bool(signals.received))
+            finally:
+                executor.shutdown()
+        except ConfigError as exc:
+            sys.stderr.write(f'[{node_class.NODE_NAME}] configuration error: {exc}\n')
+            return 2
         finally:
-            executor.shutdown()
-    except ConfigError as exc:
-        sys.stderr.write(f'[{node_class.NODE_NAME}] configuration error: {exc}\n')
-        return 2
+            signals.spinning()   # a signal during the clean-up must not interrupt it
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
+    except Interrupted:
+        return 0
     finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-        for number, handler in previous.items():
-            signal.signal(number, handler)
+        signals.restore()
+        _signals.clear()
     return 0

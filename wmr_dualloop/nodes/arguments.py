@@ -51,16 +51,24 @@ def _own(name):
 
 
 def check_file_sections(path, node_name):
-    """Raise ConfigError if the section for ``node_name`` of the parameter file ``path`` holds
-    a parameter that node does not declare."""
+    """Raise ConfigError if the parameter file ``path`` cannot be read as one (missing, not
+    YAML, not a mapping of sections: checked before rcl, whose refusal is a traceback), or if
+    its section for ``node_name`` holds a parameter that node does not declare."""
     try:
         with open(path, encoding='utf-8') as stream:
             document = yaml.safe_load(stream) or {}
-    except (OSError, yaml.YAMLError) as exc:
-        raise ConfigError(f'{path}: cannot read it as YAML ({exc})') from None
+    except OSError as exc:
+        raise ConfigError(f'parameter file {path}: cannot read it ({exc.strerror})') from None
+    except yaml.YAMLError as exc:
+        problem = ' '.join(str(exc).split())
+        raise ConfigError(f'parameter file {path}: not valid YAML ({problem})') from None
+    if not isinstance(document, dict):
+        raise ConfigError(f'parameter file {path}: expected a mapping of node sections')
     mine = set(declared_names(node_name))
-    for key, body in (document.items() if isinstance(document, dict) else ()):
-        if section_node(key) != node_name or not isinstance(body, dict):
+    for key, body in document.items():
+        if not isinstance(body, dict):
+            raise ConfigError(f'parameter file {path}: section {key!r} is not a mapping')
+        if section_node(key) != node_name:
             continue
         names = flatten(body.get('ros__parameters') or {})
         stray = sorted(n for n in names if n not in mine and not _own(n))

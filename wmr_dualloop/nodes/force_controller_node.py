@@ -40,8 +40,14 @@ than ``plan_wait`` wall seconds after the odometry.
 Health on ``/diagnostics`` (1 Hz wall clock, the clock of the plan-wait timer): WARN when the
 newest plan is older than two outer periods (following a stored plan, or stopping), ERROR
 while it holds the robot at rest for lack of commands or when no measurement came for a
-second; with the plan age, clamped commands, dropped messages, saturated steps and steps whose
-torque the overspeed governor limited.
+second; with the plan age, clamped commands, dropped messages (``dropped_<topic>_<kind>``
+for the kinds of :mod:`..core.stamps` and ``frame``), saturated steps, steps whose torque the
+overspeed governor limited and observer steps whose gap was cut (``eso.max_substeps``).
+
+**Hostile input.** A measurement stamped more than ``stamp_limits.ahead`` after the node clock,
+more than ``stamp_limits.behind`` before it (realtime), or before the last one accepted, is
+dropped (:mod:`..core.stamps`), as is an odometry whose frames are not ``frames.odom`` ->
+``frames.base_link``; the first of each kind is logged with its value, every one counted.
 """
 
 import math
@@ -58,9 +64,9 @@ from ..core.command_schedule import STOP
 from ..core.errors import ConfigError
 from ..core.force_controller import ForceController
 from ..core.grid import OuterGrid
+from ..core.stamps import StampGate
 from . import (MessageFilter, advertise, finite, listen, main_loop, read_odometry, set_stamp,
                stamp_ns)
-from .clock_check import ClockCheck
 from .diagnostics import ERROR, OK, WARN, Diagnostics
 from .parameters import ParameterSet
 from .plan_message import read_plan
@@ -90,7 +96,7 @@ class ForceControllerNode(Node):
                               'velocity_source: odometry, or pose_feedback.enabled: false')
         self.controller = ForceController(force, model, timing.command_ramp)
         self.parameters.on_change(lambda c: self.controller.reconfigure(c['own']))
-        frames = configs['frames']
+        self.frames = frames = configs['frames']
         if settings.output == 'effort_array':
             self._efforts = Float64MultiArray()
             self._torque_pub = advertise(self, 'effort_commands')
@@ -113,7 +119,7 @@ class ForceControllerNode(Node):
         self._clamped_logged = 0
         self._governed_logged = 0
         self.filter = MessageFilter(self)
-        self.clock_check = ClockCheck(self, settings.velocity_source)
+        self.stamps = StampGate(settings.stamp_limits, self.lockstep)
         self._plan_sub = listen(self, 'desired_plan', self._on_plan)
         listen(self, 'desired_velocity', self._on_velocity)
         if settings.velocity_source == 'joint_states':
@@ -188,8 +194,9 @@ class ForceControllerNode(Node):
 
     # -- measurements ----------------------------------------------------------------------
     def _on_odom(self, raw):
-        ns, pose, velocity, _ = read_odometry(raw)
-        self._measured(ns, velocity, 'odom', pose)
+        ns, pose, velocity, frame, child = read_odometry(raw)
+        if self.filter.frames('odom', frame, child, self.frames):
+            self._measured(ns, velocity, 'odom', pose)
 
     def _on_joints(self, msg):
         names = list(msg.name)
@@ -204,14 +211,14 @@ class ForceControllerNode(Node):
         self._measured(stamp_ns(msg.header.stamp), velocity, 'joint_states')
 
     def _measured(self, ns, velocity, what, pose=None):
-        if not self.filter.check(what, finite(velocity), 'NaN or Inf velocity') or \
-                not self.filter.check(what, self._answered_ns is None or ns >= self._answered_ns,
-                                      'stamp went backwards'):
+        now = self.get_clock().now().nanoseconds
+        if not self.filter.check(what, finite(velocity) and (pose is None or finite(pose)),
+                                 'NaN or Inf velocity or pose') or \
+                not self.filter.stamp(what, self.stamps, ns, now, self)[0]:
             return
         if self._measured_wall is None:
             self.get_logger().info(f'first {what} received (stamp {ns / 1e9:.3f} s): answering')
         self._measured_wall = time.monotonic()
-        self.clock_check.check(ns, self.get_clock().now().nanoseconds)
         if ns == self._answered_ns:
             self._publish()   # the plant asks again (a lost message): same answer
             return
@@ -281,7 +288,8 @@ class ForceControllerNode(Node):
                   'clamped': controller.clamped, 'saturated_steps': controller.saturated_steps,
                   'overspeed_steps': controller.governed_steps,
                   'rejected_plans': schedule.rejected, 'measurement_age_s': silent,
-                  'dropped': sum(self.filter.dropped.values())}
+                  'observer_gaps_cut': controller.observer.truncated,
+                  'dropped': sum(self.filter.dropped.values()), **self.filter.counts()}
         if self._measured_wall is None:
             return WARN, f'waiting for {self.settings.velocity_source}', values
         if silent > SILENT_AFTER:

@@ -72,18 +72,21 @@ from ..core.errors import ConfigError
 from ..core.grid import OuterGrid, seconds_to_ns
 from ..core.motion_controller import (DONE, INNER_SILENT, STALE, WAITING, MotionController,
                                       check_period)
-from ..core.paths import path_from_poses
+from ..core.paths import path_from_stamps
+from ..core.qp import report_warnings_to
+from ..core.stamps import StampGate
 from ..core.trajectories import anchored, make_trajectory
+from ..core.watchdog import Watchdog
 from ..interfaces import LMPC_STATUS_FIELDS, REASON_CODES
 from . import (MessageFilter, advertise, finite, listen, main_loop, read_odometry, set_stamp,
                stamp_ns, yaw_to_quaternion)
-from .clock_check import ClockCheck
 from .diagnostics import ERROR, OK, WARN, Diagnostics
 from .parameters import ParameterSet
 from .plan_message import plan_message
 
 PATH_SPACING = 0.1    # s between the poses of reference_path
 PATH_DEFAULT = 60.0   # s of reference_path for an endless trajectory when duration is 0
+PATH_POSES = 10000    # most poses of reference_path
 
 
 def _nanoseconds(seconds):
@@ -146,15 +149,15 @@ class LmpcNode(Node):
         self._reference_msg.header.frame_id = self.frames.odom
         self._reference_msg.child_frame_id = 'reference'
         self._latest = None          # (stamp ns, pose, velocity) of the newest odometry
-        self._received_ns = None     # node-clock time it was received
-        self._estimate_ns = None     # node-clock time of the newest velocity_estimate
+        self.watchdog = Watchdog(self.settings.odometry_timeout, self.settings.inner_timeout)
         self._decided_ns = None      # stamp of the last outer step
         self._decided = ()           # its messages, sent again when its odometry repeats
         self._tracking = False       # False before the first odometry and after a gap
-        self.fault = None            # STALE or INNER_SILENT while one lasts
         self.refused_paths = 0
+        self.solver_warnings = 0
+        report_warnings_to(self._on_solver_warning)
         self.filter = MessageFilter(self)
-        self.clock_check = ClockCheck(self, 'odometry')
+        self.stamps = StampGate(self.settings.stamp_limits, self.lockstep)
         listen(self, 'odom', self._on_odom, raw=True)
         listen(self, 'velocity_estimate', self._on_estimate, raw=True)
         if self.trajectory_config.name == 'topic':
@@ -171,9 +174,24 @@ class LmpcNode(Node):
         self.diagnostics.start()
 
     @property
+    def fault(self):
+        """STALE or INNER_SILENT while that outage lasts (realtime), else None."""
+        return self.watchdog.fault
+
+    @property
     def decided_stamp(self):
         """Stamp [s] of the odometry of the last outer step, None before the first."""
         return None if self._decided_ns is None else self._decided_ns / 1e9
+
+    def _on_solver_warning(self, text):
+        self.solver_warnings += 1
+        self.get_logger().warning(f'QP solver warned: {text} ({self.solver_warnings} so far)',
+                                  throttle_duration_sec=5.0)
+
+    def destroy_node(self):
+        """Hand the QP backends' warnings back to Python's ``warnings``, then destroy."""
+        report_warnings_to(None)
+        return super().destroy_node()
 
     # -- trajectory ------------------------------------------------------------------------
     def _now_ns(self):
@@ -207,13 +225,22 @@ class LmpcNode(Node):
         if self._pending is not None:
             pending, self._pending = self._pending, None
             start = self._snap(pending.start_ns or ns)
-            self._begin(start, self._build(pending, start), pose)
+            try:
+                trajectory = self._build(pending, start)
+            except ConfigError as exc:   # its poses all due before this start
+                self._refuse(exc)
+                return
+            self._begin(start, trajectory, pose)
         elif self._ready is not None:
             self._begin(ns, self._ready, pose)
 
+    def _refuse(self, exc):
+        self.refused_paths += 1
+        self.get_logger().error(f'trajectory refused ({self.refused_paths} so far): {exc}')
+
     def _build(self, pending, start_ns):
-        times = None if pending.stamps_ns is None else (pending.stamps_ns - start_ns) / 1e9
-        return path_from_poses(times, pending.points, self.trajectory_config.path, self.bounds)
+        return path_from_stamps(pending.stamps_ns, start_ns, pending.points,
+                                self.trajectory_config.path, self.bounds)
 
     def _on_path(self, msg):
         if not self.filter.check('trajectory', msg.header.frame_id == self.frames.odom,
@@ -224,13 +251,13 @@ class LmpcNode(Node):
         points = np.array([[p.pose.position.x, p.pose.position.y] for p in msg.poses],
                           dtype=float).reshape(-1, 2)
         stamps = np.array([stamp_ns(p.header.stamp) for p in msg.poses], dtype=np.int64)
-        pending = PendingPath(stamps if stamps.any() else None, points,
-                              stamp_ns(msg.header.stamp))
+        pending = PendingPath(stamps, points, stamp_ns(msg.header.stamp))
+        # Refused now, not at its start: checked against the start it would have now.
+        start = pending.start_ns or (self._latest[0] if self._latest is not None else 0)
         try:
-            self._build(pending, pending.start_ns)    # refused now, not at its start
+            self._build(pending, self._snap(start))
         except ConfigError as exc:
-            self.refused_paths += 1
-            self.get_logger().error(f'trajectory refused ({self.refused_paths} so far): {exc}')
+            self._refuse(exc)
             return
         self._pending = pending
         self.get_logger().info(f'path of {len(points)} poses received')
@@ -267,30 +294,43 @@ class LmpcNode(Node):
 
     # -- odometry and steps ----------------------------------------------------------------
     def _on_estimate(self, _raw):
-        self._estimate_ns = self._now_ns()
+        self._log(self.watchdog.estimate(self._now_ns()))
+
+    def _log(self, transitions):
+        """One line when an outage starts, one when it ends (:mod:`..core.watchdog`)."""
+        for change in transitions:
+            if not change.started:
+                self.get_logger().info(f'{change.fault} ended after {change.age:.2f} s: '
+                                       'commanding again')
+            elif change.fault == STALE:
+                self.get_logger().warning(
+                    f'no odometry for {change.age:.2f} s (odometry_timeout '
+                    f'{self.settings.odometry_timeout:g} s): holding at rest')
+            else:
+                self.get_logger().warning(
+                    f'no velocity_estimate from the inner loop for {change.age:.2f} s '
+                    f'(inner_timeout {self.settings.inner_timeout:g} s): holding at rest '
+                    'until it comes back')
 
     def _on_odom(self, raw):
-        ns, position, velocity, frame = read_odometry(raw)
-        if not self.filter.check('odom', frame == self.frames.odom,
-                                 f'frame {frame!r}, expected {self.frames.odom!r}') or \
+        ns, position, velocity, frame, child = read_odometry(raw)
+        if not self.filter.frames('odom', frame, child, self.frames) or \
                 not self.filter.check('odom', finite(position) and finite(velocity),
-                                      'NaN or Inf pose or velocity') or \
-                not self.filter.check('odom', self._latest is None or ns >= self._latest[0],
-                                      'stamp went backwards'):
+                                      'NaN or Inf pose or velocity'):
             return
-        now = self._now_ns()
-        self.clock_check.check(ns, now)
-        repeated = self._latest is not None and ns == self._latest[0]
-        self._latest, self._received_ns = (ns, position, velocity), now
+        accepted, repeated = self.filter.stamp('odom', self.stamps, ns, self._now_ns(), self)
+        if not accepted:
+            return
+        self._log(self.watchdog.odometry(self._now_ns()))
+        self._latest = (ns, position, velocity)
         if self.state == WAITING and self._armed:
             given = self.settings.start_stamp
             self._start(ns if given < 0 else seconds_to_ns(given), position)
+        if self.fault is not None:   # the inner loop still silent: rest until it is back
+            self._publish_reference(ns, None)
+            return
         restart = not self._tracking
         if restart:
-            if self.fault is not None:
-                self.get_logger().info(f'{self.fault} ended at t = {ns / 1e9:.3f} s: '
-                                       'commanding again')
-                self.fault = None
             self.motion.restart(previous_command=velocity)
             self._tracking = True
         reference = None
@@ -315,30 +355,15 @@ class LmpcNode(Node):
         if self._latest is None:
             return      # nothing commanded yet
         now = self._now_ns()
-        odometry_age = (now - self._received_ns) / 1e9
-        estimate_from = self._estimate_ns if self._estimate_ns is not None else self._received_ns
-        inner_age = (now - estimate_from) / 1e9
-        timeout = self.settings.inner_timeout
-        if odometry_age > self.settings.odometry_timeout:
-            self._rest_step(now, STALE, odometry_age,
-                            f'no odometry for {odometry_age:.2f} s (odometry_timeout '
-                            f'{self.settings.odometry_timeout:g} s)')
-        elif timeout > 0 and inner_age > timeout:
-            self._rest_step(now, INNER_SILENT, odometry_age,
-                            f'no velocity_estimate from the inner loop for {inner_age:.2f} s '
-                            f'(inner_timeout {timeout:g} s)')
+        self._log(self.watchdog.check(now))
+        if self.fault is not None:
+            self._rest_step(now, self.fault, self.watchdog.ages(now)[0])
         elif self._tracking and self._latest[0] != self._decided_ns:
             self._decide(self._latest[0], self._latest[1])
 
-    def _rest_step(self, now, reason, odometry_age, why):
+    def _rest_step(self, now, reason, odometry_age):
         """A step without acting on a pose: rest, status row stamped with the node clock."""
         self._tracking = False
-        if self.fault != reason:
-            self.fault = reason
-            self.get_logger().warning(f'{why}: holding at rest')
-        else:
-            self.get_logger().warning(f'still {reason}: holding at rest',
-                                      throttle_duration_sec=5.0)
         ns = max(now, (self._decided_ns or 0) + 1)
         t = self._trajectory_time(ns)
         self._publish_step(ns, t, self.motion.rest(t, reason), odometry_age)
@@ -354,7 +379,7 @@ class LmpcNode(Node):
                 self.state = DONE
                 self.get_logger().info(f'trajectory done at trajectory time {t:.3f} s: '
                                        'holding the last pose at rest')
-        age = math.nan if self.lockstep else (self._now_ns() - self._received_ns) / 1e9
+        age = math.nan if self.lockstep else self.watchdog.ages(self._now_ns())[0]
         self._publish_step(ns, t, out, age)
         return None if out.reason == WAITING else out.reference
 
@@ -411,7 +436,9 @@ class LmpcNode(Node):
     def _publish_path(self):
         trajectory = self.motion.trajectory
         end = trajectory.end_time or self.settings.duration or PATH_DEFAULT
-        times = PATH_SPACING * np.arange(int(math.floor(end / PATH_SPACING + 1e-9)) + 1)
+        # A path due years ahead is published in PATH_POSES poses, not one every 0.1 s.
+        spacing = max(PATH_SPACING, end / PATH_POSES)
+        times = spacing * np.arange(int(math.floor(max(end, 0.0) / spacing + 1e-9)) + 1)
         ref = trajectory.sample(times)
         self._path_pub.publish(self._path(self.t_start + _nanoseconds(times), ref.x, ref.y,
                                           ref.theta))
@@ -437,16 +464,14 @@ class LmpcNode(Node):
 
     # -- health ----------------------------------------------------------------------------
     def _health(self):
-        now = self._now_ns()
-        odometry_age = math.nan if self._received_ns is None else (now - self._received_ns) / 1e9
-        inner_age = math.nan if self._estimate_ns is None else (now - self._estimate_ns) / 1e9
+        odometry_age, inner_age = self.watchdog.ages(self._now_ns())
         values = {'state': self.state, 'solves': self.motion.solves,
                   'fallbacks': self.motion.failures, 'overruns': self.motion.overruns,
                   'odometry_age_s': odometry_age, 'inner_loop_age_s': inner_age,
                   'trajectory_time_s': self._trajectory_time(self._latest[0])
                   if self._latest is not None and self.t_start is not None else math.nan,
-                  'refused_paths': self.refused_paths,
-                  'dropped': sum(self.filter.dropped.values())}
+                  'refused_paths': self.refused_paths, 'solver_warnings': self.solver_warnings,
+                  'dropped': sum(self.filter.dropped.values()), **self.filter.counts()}
         if self.fault == STALE:
             return ERROR, f'no odometry for {odometry_age:.1f} s: holding at rest', values
         if self.fault == INNER_SILENT:

@@ -41,8 +41,14 @@ Either mode starts once ``wait_for_subscribers`` subscriptions on ``odom`` and
 then it starts anyway and says so), so a graph started in any order starts at t = 0 with
 everyone present, and stops at ``duration`` (0: never).
 
+Realtime, a torque (or command) stamped more than ``stamp_limits.ahead`` after the simulated
+time, more than ``stamp_limits.behind`` before it or before the newest one is dropped, counted
+and logged once per kind (:mod:`..core.stamps`): one stamped far ahead would otherwise stay
+the newest and hold its torques on the wheels (lockstep applies only the torques stamped
+with the odometry awaited).
+
 Health on ``/diagnostics`` (1 Hz wall clock, the clock of its other timers): braking, late
-torques, latency.
+torques, latency, dropped messages.
 """
 
 import math
@@ -61,6 +67,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from ..core.drive import Drive
 from ..core.grid import seconds_to_ns
 from ..core.simulation import scenario_odometry, scenario_plant, scenario_start
+from ..core.stamps import StampGate
 from ..core.trajectories import make_trajectory
 from ..interfaces import PLANT_STATUS_FIELDS, WHEEL_JOINTS
 from . import (MessageFilter, advertise, finite, listen, main_loop, set_stamp, stamp_ns,
@@ -128,6 +135,7 @@ class PlantSimNode(Node):
         self._applied = np.zeros(2)  # torques (or the velocity command) held over the period
         self._newest = np.zeros(2)   # realtime: the newest torques (or command) received
         self._newest_ns = None
+        self.stamps = StampGate(self.settings.stamp_limits)
         self._sent = {}              # odometry stamp ns -> (wall time, publish interval)
         self._last_publish = math.nan
         self._last_arrival = math.nan
@@ -277,7 +285,11 @@ class PlantSimNode(Node):
     def _received(self, ns, inputs, arrived):
         current = self._stamp(self.step_index)
         if not self.lockstep:
-            if self._newest_ns is None or ns > self._newest_ns:
+            what = 'cmd_vel' if self.velocity_robot else 'wheel_torques'
+            accepted, repeat = self.filter.stamp(what, self.stamps, ns, current)
+            if not accepted:
+                return
+            if not repeat:
                 self._newest, self._newest_ns = inputs, ns
             if ns in self._sent:
                 self._publish_status(ns, arrived, ns == current)
@@ -369,7 +381,7 @@ class PlantSimNode(Node):
                   'braking': self.drive.braking, 'late_answers': late,
                   'latency_p99_ms': float(np.percentile(latencies, 99)) * 1e3
                   if latencies else math.nan,
-                  'dropped': sum(self.filter.dropped.values())}
+                  'dropped': sum(self.filter.dropped.values()), **self.filter.counts()}
         if self.step_index is None:
             return WARN, 'waiting for the graph before t = 0', values
         if self.done:
