@@ -21,14 +21,16 @@ frame. Pose stamps strictly increasing: timed, pose i due at its stamp (node clo
 untimed, time-parameterised within the bounds (:mod:`..core.paths`). It starts at its header
 stamp, or when the stamp is zero at ``t_start`` if it arrived before the start, else on arrival;
 it replaces the running one without a jump in the command (the LMPC continues from its current
-command within its increment bounds). A path the robot cannot follow is refused with one line
-naming the pose and why, counted, and the previous trajectory goes on. ``trajectory.name:
+command within its increment bounds). A path the robot cannot follow (one pose, duplicate
+stamps, every pose due before it starts, a cusp, ...) is refused with one line naming the pose
+and why, counted, and the previous trajectory goes on. ``trajectory.name:
 file`` reads the same from a CSV file at start-up.
 
 **End.** Past the end of the trajectory's motion the reference holds its last pose at rest,
 the command is brought to rest, each step reports ``done`` and the node logs it once.
 
-Subscribes ``odom`` (poses in ``frames.odom``: another frame id is dropped, counted, warned);
+Subscribes ``odom`` (``frames.odom`` -> ``frames.base_link``: other frames are dropped, counted,
+warned once; so is a stamp beyond ``stamp_limits`` of the node clock, :mod:`..core.stamps`);
 every outer step (``mode: lockstep``: at each odometry stamp on the grid ``t_start + k h``;
 ``realtime``: at the first odometry, then on a timer every h of the node clock, on the newest
 odometry) it calls :meth:`MotionController.step` and publishes, stamped with that odometry:
@@ -51,11 +53,13 @@ has been *received* for ``odometry_timeout`` (node clock; never ``now - stamp``,
 of robot and node need not agree), the step rests (``stale``); when the inner loop's
 ``velocity_estimate`` has not come for ``inner_timeout``, likewise (``inner_silent``: the
 plan is not re-solved against the error of a robot nobody drives). Either is warned, shown on
-``/diagnostics`` (1 Hz, node clock) and ends at the next odometry or estimate, the LMPC then
-restarting from the measured velocity. When the odometry stamps and the node clock differ by
-more than a second, the node warns once which clock each runs on. The decision timer and the
-diagnostics timer run on the same (ROS) clock: rclpy's EventsExecutor served a ROS-time timer
-up to a second late with a steady-clock timer beside it.
+``/diagnostics`` (1 Hz, node clock); each is one state (:mod:`..core.watchdog`), ``stale``
+ending at the next odometry, ``inner_silent`` only at the next estimate, with one log line at
+its start and one at its end, the LMPC then restarting from the measured velocity. Odometry
+dropped for a stamp far from the node clock says which clock each side runs on. What the QP
+backend warns goes to this node's log (:func:`..core.qp.report_warnings_to`). The decision
+timer and the diagnostics timer run on the same (ROS) clock: rclpy's EventsExecutor served a
+ROS-time timer up to a second late with a steady-clock timer beside it.
 """
 
 import math
