@@ -14,6 +14,7 @@ import pytest
 from conftest import CONFIG, InProcessGraph
 from wmr_dualloop.core.grid import seconds_to_ns
 from wmr_dualloop.nodes import qos, set_stamp
+from wmr_dualloop.nodes.plan_message import plan_message
 
 pytestmark = pytest.mark.ros
 
@@ -32,25 +33,33 @@ def odometry(ns, frame='odom', child='base_link', v=0.1):
 
 def test_odometry_stamped_years_and_seconds_ahead_stops_nothing():
     from nav_msgs.msg import Odometry
+    from trajectory_msgs.msg import MultiDOFJointTrajectory
     duration = 3.0
     graph = InProcessGraph(extra={'plant_sim': {'duration': duration}})
     try:
         plant, force, lmpc = (graph.nodes[n] for n in ('plant_sim', 'force_controller', 'lmpc'))
         hostile = graph.observer.create_publisher(Odometry, 'odom', qos('state'))
+        plans = graph.observer.create_publisher(MultiDOFJointTrajectory, 'desired_plan',
+                                                qos('command'))
         assert graph.spin_until(lambda: (plant.step_index or 0) >= 100, timeout=60)
         at = plant.step_index * plant.period
         hostile.publish(odometry(EPOCH_AHEAD * 1_000_000_000))
         hostile.publish(odometry(seconds_to_ns(at + 20.0)))
+        # A plan far ahead would be the newest: the schedule would refuse every real one.
+        plans.publish(plan_message(EPOCH_AHEAD * 1_000_000_000, [[0.8, 1.0]], [0.0]))
         assert graph.run(duration, timeout=120)
         # Every odometry of the plant was answered (lockstep waits for each torque), the
         # LMPC decided at every outer instant, and only the two hostile ones were dropped.
         assert graph.observer.newest['wheel_torques'] == seconds_to_ns(duration)
         assert lmpc.decided_stamp == pytest.approx(duration)
         for node in (force, lmpc):
-            assert node.filter.dropped == {'odom': 2}, node.filter.dropped
             values = node._health()[2]
-            assert values['dropped_odom_ahead'] == 2 and values['dropped'] == 2
+            assert values['dropped_odom_ahead'] == 2
+        assert lmpc.filter.dropped == {'odom': 2}, lmpc.filter.dropped
+        assert force.filter.dropped == {'odom': 2, 'desired_plan': 1}, force.filter.dropped
         assert force.controller.observer.truncated == 0
+        # The plan in use is the LMPC's last, not the hostile one.
+        assert duration - 0.2 - 1e-9 <= force.controller.schedule.stamp <= duration + 1e-9
     finally:
         graph.close()
 

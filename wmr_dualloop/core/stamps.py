@@ -53,10 +53,16 @@ class StampGate:
         """Forget the last accepted stamp."""
         self.last_ns = None
 
+    def ahead(self, stamp_ns, now_ns):
+        """Whether ``stamp_ns`` is too far ahead of the node time ``now_ns``: the one check of
+        a stream whose order its consumer judges itself (the force controller's plans, which
+        the schedule orders, a plan far ahead having held off every real one after it)."""
+        return stamp_ns > now_ns + self._ahead
+
     def judge(self, stamp_ns, now_ns):
         """The verdict on ``stamp_ns`` at node time ``now_ns`` (module docstring); an
         accepted stamp (None or ``repeat``) becomes the last one."""
-        if stamp_ns > now_ns + self._ahead:
+        if self.ahead(stamp_ns, now_ns):
             return AHEAD
         if self._behind is not None and stamp_ns < now_ns - self._behind:
             return BEHIND
@@ -74,9 +80,9 @@ class StampGate:
         """One line on why ``stamp_ns`` was refused, with its value."""
         stamp, now = stamp_ns / 1e9, now_ns / 1e9
         if verdict == AHEAD:
-            return f'stamp {stamp:.9g} s is {stamp - now:.3g} s ahead of the node clock ' \
-                   f'({now:.9g} s)'
+            return f'stamp {stamp:.3f} s is {stamp - now:.3f} s ahead of the node clock ' \
+                   f'({now:.3f} s)'
         if verdict == BEHIND:
-            return f'stamp {stamp:.9g} s is {now - stamp:.3g} s behind the node clock ' \
-                   f'({now:.9g} s)'
-        return f'stamp {stamp:.9g} s is before the last accepted one ({last_ns / 1e9:.9g} s)'
+            return f'stamp {stamp:.3f} s is {now - stamp:.3f} s behind the node clock ' \
+                   f'({now:.3f} s)'
+        return f'stamp {stamp:.3f} s is before the last accepted one ({last_ns / 1e9:.3f} s)'

@@ -47,7 +47,9 @@ overspeed governor limited and observer steps whose gap was cut (``eso.max_subst
 **Hostile input.** A measurement stamped more than ``stamp_limits.ahead`` after the node clock,
 more than ``stamp_limits.behind`` before it (realtime), or before the last one accepted, is
 dropped (:mod:`..core.stamps`), as is an odometry whose frames are not ``frames.odom`` ->
-``frames.base_link``; the first of each kind is logged with its value, every one counted.
+``frames.base_link`` and a plan or desired velocity stamped more than ``stamp_limits.ahead``
+after the node clock (the schedule would take it for the newest and ignore every real plan
+after it); the first of each kind is logged with its value, every one counted.
 """
 
 import math
@@ -64,7 +66,7 @@ from ..core.command_schedule import STOP
 from ..core.errors import ConfigError
 from ..core.force_controller import ForceController
 from ..core.grid import OuterGrid
-from ..core.stamps import StampGate
+from ..core.stamps import AHEAD, StampGate
 from . import (MessageFilter, advertise, finite, listen, main_loop, read_odometry, set_stamp,
                stamp_ns)
 from .diagnostics import ERROR, OK, WARN, Diagnostics
@@ -144,6 +146,8 @@ class ForceControllerNode(Node):
         if not self.filter.check('desired_plan', all(p.velocities for p in msg.points),
                                  'a point without velocity'):
             return
+        if not self._command_in_time('desired_plan', stamp_ns(msg.header.stamp)):
+            return
         stamp, commands, offsets, poses = read_plan(msg)
         values = [v for row in commands for v in row]
         if not self.filter.check('desired_plan', finite(values), 'NaN or Inf velocity') or \
@@ -158,7 +162,15 @@ class ForceControllerNode(Node):
         self._newest['plan'] = max(self._newest['plan'], stamp)
         self._retry()
 
+    def _command_in_time(self, what, ns):
+        """Drop a command stamped too far ahead (:meth:`StampGate.ahead`); True otherwise."""
+        now = self.get_clock().now().nanoseconds
+        return self.filter.check(what, not self.stamps.ahead(ns, now),
+                                 StampGate.describe(AHEAD, ns, now), AHEAD)
+
     def _on_velocity(self, msg):
+        if not self._command_in_time('desired_velocity', stamp_ns(msg.header.stamp)):
+            return
         stamp = stamp_ns(msg.header.stamp) / 1e9
         command = (msg.twist.linear.x, msg.twist.angular.z)
         if not self.filter.check('desired_velocity', finite(command), 'NaN or Inf velocity'):
