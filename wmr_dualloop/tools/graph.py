@@ -94,4 +94,4 @@ def node_command(name, nodes, config, config_path, overrides_path, namespace='',
            *node_remaps(name, nodes, config), *extra]
     if namespace:
         ros += ['-r', f'__ns:={namespace}']
-    return [*prefix, sys.executable, '-m', f'wmr_dualloop.nodes.{MODULES[name]}', *ros]
+    return [*prefix, sys.executable, '-m', 'wmr_dualloop.nodes.executable', MODULES[name], *ros]

@@ -17,7 +17,7 @@ when the configuration impairs the link, ``link_node`` between them, the force c
 plan subscriptions remapped to its output), then ``plant_sim_node``; with ``--robot velocity``
 the LMPC alone drives a simulated velocity-controlled robot (its ``desired_velocity``
 remapped to the robot's ``cmd_vel``, its inner-loop check off). Each node runs as ``python -m
-wmr_dualloop.nodes.<node> --ros-args --params-file CONFIG --params-file <the launcher's
+wmr_dualloop.nodes.executable <node> --ros-args --params-file CONFIG --params-file <the launcher's
 settings>`` (:mod:`.supervisor`). An observer node in this process (:mod:`.observer`) keeps
 the messages and, at the end, builds the :class:`~wmr_dualloop.core.metrics.Trace`, so the
 table has the keys of ``wmr-experiment``, plus ``realtime_factor`` (simulated seconds over the

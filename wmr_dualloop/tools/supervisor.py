@@ -5,11 +5,11 @@ plant last, once the others are in the graph), follows the run through the obser
 (:mod:`.observer`), ends it (duration reached, SIGINT/SIGTERM, no progress, a death with
 ``--exit-on-death``) and reports its metrics (:mod:`.report`).
 
-Each node runs as ``python -m wmr_dualloop.nodes.<module>`` in its own process group, its
-output lines prefixed with its name (on stderr). :class:`Supervisor` keeps the current process
-of each node and applies ROS 2 launch's ``respawn``: a dead restartable node is started again
-with the same command line ``restart_delay`` wall seconds after its death, up to
-``max_restarts`` times; any other death counts (:attr:`Supervisor.deaths`). Stopping sends
+Each node runs as ``python -m wmr_dualloop.nodes.executable <module>`` in its own process
+group, its output lines prefixed with its name (on stderr). :class:`Supervisor` keeps the
+current process of each node and applies ROS 2 launch's ``respawn``: a dead restartable node
+is started again with the same command line ``restart_delay`` wall seconds after its death,
+up to ``max_restarts`` times; any other death counts (:attr:`Supervisor.deaths`). Stopping sends
 SIGINT to each process group, then SIGTERM, then SIGKILL after grace periods.
 """
 
