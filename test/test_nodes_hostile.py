@@ -88,6 +88,25 @@ def test_the_force_controller_drops_odometry_in_another_frame():
         graph.close()
 
 
+def test_in_realtime_a_stamp_20_s_ahead_does_not_make_the_real_ones_go_backwards():
+    from nav_msgs.msg import Odometry
+    graph = force_alone()
+    try:
+        node = graph.nodes['force_controller']
+        odom = graph.observer.create_publisher(Odometry, 'odom', qos('state'))
+        assert graph.spin_until(lambda: odom.get_subscription_count() > 0, timeout=10)
+        odom.publish(odometry(seconds_to_ns(0.01)))
+        odom.publish(odometry(seconds_to_ns(20.02)))
+        odom.publish(odometry(EPOCH_AHEAD * 1_000_000_000))
+        for k in range(2, 30):
+            odom.publish(odometry(seconds_to_ns(0.01 * k)))
+        assert graph.spin_until(lambda: node._answered_ns == seconds_to_ns(0.29), timeout=10)
+        assert node.filter.dropped == {'odom': 2} and node.filter.kinds == {('odom', 'ahead'): 2}
+        assert node.controller.observer.truncated == 0
+    finally:
+        graph.close()
+
+
 def path_message(points, stamps=None, header=0.0):
     from geometry_msgs.msg import PoseStamped
     from nav_msgs.msg import Path
