@@ -345,6 +345,10 @@ def main_loop(node_class, args=None):
             rclpy.try_shutdown()
     except Interrupted:
         return 0
+    except Exception:
+        if signals.received:   # raised by the interrupted code (a C extension's import)
+            return 0
+        raise
     finally:
         signals.restore()
         _signals.clear()

@@ -21,7 +21,7 @@ from . import Interrupted, stop_signals
 def main(argv=None):
     """Run the node named by ``argv`` (default ``sys.argv``); its exit status."""
     argv = list(sys.argv if argv is None else argv)
-    stop_signals()
+    signals = stop_signals()
     try:
         name = os.path.basename(argv[0])
         if not name.endswith('_node'):
@@ -40,6 +40,12 @@ def main(argv=None):
         return module.main(argv)
     except Interrupted:
         return 0
+    except Exception:
+        # Interrupted inside a C extension's initialisation, the import machinery reports an
+        # ImportError instead: a failure after a stop signal is the stop's.
+        if signals.received:
+            return 0
+        raise
 
 
 if __name__ == '__main__':
