@@ -120,6 +120,7 @@ class LinkNodeConfig(Validated):
     mode: str = spec('lockstep: forward each odometry to the force controller once what is due '
                      'by its stamp is delivered; realtime: deliver on arrival time',
                      'realtime', choices=MODES)
+    stamp_limits: StampLimits = dataclasses.field(default_factory=StampLimits)
 
 
 NODE_SETTINGS = {'lmpc': LmpcNodeConfig, 'force_controller': ForceNodeConfig,

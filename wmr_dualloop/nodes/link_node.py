@@ -20,7 +20,9 @@ waits for its plan, which the LMPC sends right after it, so the plan is not cut 
 ``lockstep``: at each odometry t (at an outer instant, once the LMPC's plan stamped t has come,
 as the force controller would wait), every plan due by t is published, then an empty plan
 stamped t, which tells a force controller with ``lockstep_sync: every`` that everything due by
-t is there: the order of the headless loop.
+t is there: the order of the headless loop. Odometry in other frames or stamped beyond
+``stamp_limits`` of the node clock is dropped, as the controllers drop it
+(:mod:`..core.stamps`).
 """
 
 import math
@@ -30,7 +32,8 @@ from rclpy.node import Node
 
 from ..core.grid import OuterGrid, seconds_to_ns
 from ..core.link import Inbox
-from . import advertise, listen, main_loop, read_odometry, stamp_ns
+from ..core.stamps import StampGate
+from . import MessageFilter, advertise, listen, main_loop, read_odometry, stamp_ns
 from .parameters import ParameterSet
 from .plan_message import plan_message, read_plan
 
@@ -48,7 +51,10 @@ class LinkNode(Node):
         self.lockstep = configs['node'].mode == 'lockstep'
         self.outer_period = configs['timing'].outer_period
         self.grid = OuterGrid(self.outer_period)
-        self.base_link = configs['frames'].base_link
+        self.frames = configs['frames']
+        self.base_link = self.frames.base_link
+        self.filter = MessageFilter(self)
+        self.stamps = StampGate(configs['node'].stamp_limits, self.lockstep)
         self._out = advertise(self, 'link/desired_plan')
         self._plan_sub = listen(self, 'desired_plan', self._on_plan)
         listen(self, 'desired_velocity', self._on_velocity)
@@ -80,7 +86,13 @@ class LinkNode(Node):
             self._deliver(self._odometry)
 
     def _on_odom(self, raw):
-        ns = read_odometry(raw)[0]
+        ns, _, _, frame, child = read_odometry(raw)
+        # A stamp far ahead would otherwise release every plan at once (realtime) or hold
+        # the relay's wait (lockstep); the force controller drops it as well.
+        if not self.filter.frames('odom', frame, child, self.frames) or \
+                not self.filter.stamp('odom', self.stamps, ns,
+                                      self.get_clock().now().nanoseconds, self)[0]:
+            return
         t = ns / 1e9
         self._odometry = max(self._odometry, t)
         if not self.lockstep:
