@@ -78,6 +78,6 @@ setup(
             'wmr-baselines = wmr_dualloop.tools.baselines:main',
             'wmr-identify = wmr_dualloop.tools.identify:main',
             'wmr-robot = wmr_dualloop.tools.robot:main',
-        ] + [f'{name} = wmr_dualloop.nodes.{name}:main' for name in NODE_EXECUTABLES],
+        ] + [f'{name} = wmr_dualloop.nodes.executable:main' for name in NODE_EXECUTABLES],
     },
 )
