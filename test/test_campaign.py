@@ -254,8 +254,10 @@ def test_an_interrupted_campaign_resumes_and_never_repeats_a_finished_run(tmp_pa
     process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                text=True)
     deadline = time.monotonic() + 120.0
+    # Finished runs only: the store writes each to a temporary file first, then renames it.
     while time.monotonic() < deadline and process.poll() is None and not (
-            os.path.isdir(store) and len(os.listdir(store)) >= 2):
+            os.path.isdir(store)
+            and sum(n.endswith('.json') for n in os.listdir(store)) >= 2):
         time.sleep(0.02)
     process.send_signal(signal.SIGTERM)
     _, stderr = process.communicate(timeout=120)

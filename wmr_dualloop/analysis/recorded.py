@@ -101,6 +101,8 @@ def analyse(path, label=None, namespace=None, config_path=None, note=None):
     metrics = compute_metrics(trace)
     wall = builder.wall_time
     metrics['realtime_factor'] = float(trace.time[-1] / wall) if wall > 0 else float('nan')
+    # Recordings made before the MuJoCo engine carry no engine: theirs was the model's.
+    metrics['plant_engine'] = recording.metadata.get('plant_engine', 'model')
     health = timeline.rows((builder.t_start_ns or 0) / 1e9)
     return Run(label or os.path.basename(path), recording, config, trace, metrics,
                time.perf_counter() - started, health)
