@@ -19,7 +19,7 @@ from wmr_dualloop.core.disturbances import (Disturbance, DisturbanceConfig, Puls
                                             SinusoidConfig)
 from wmr_dualloop.core.errors import ConfigError, IdentificationError
 from wmr_dualloop.core.identification import (Excitation, IdentifyConfig, drive_headless,
-                                              fit_model, tuned_parameters)
+                                              fit_geometry, fit_model, tuned_parameters)
 from wmr_dualloop.core.node_settings import ForceNodeConfig
 from wmr_dualloop.core.odometry import OdometryConfig, OdometrySensor
 from wmr_dualloop.core.plant import FrictionConfig, ModelConfig, Plant, PlantConfig
@@ -34,8 +34,12 @@ NOISE = OdometryConfig(pose_std=(0.002, 0.002, 0.002), twist_std=(0.01, 0.02), s
 HEAVY = ModelConfig(mass=79.0, inertia=6.0, wheel_radius=0.08, half_track=0.25)
 
 
+# What a user measured of the paper's robot, 10 % and 12.5 % off.
+MISMEASURED = dataclasses.replace(PAPER, wheel_radius=0.09, half_track=0.45)
+
+
 def _drive(true=PAPER, nominal=None, friction=FRICTION, lag=0.02, odometry=OdometryConfig(),
-           config=IdentifyConfig(), torque_limit=20.0):
+           config=IdentifyConfig(), torque_limit=20.0, joint_states=False):
     """The drive on the ODE plant from rest at the origin; the excitation, the plant's
     states at each odometry."""
     plant = Plant(PlantConfig(model=true, friction=friction, torque_lag=lag),
@@ -50,7 +54,7 @@ def _drive(true=PAPER, nominal=None, friction=FRICTION, lag=0.02, odometry=Odome
     nominal = nominal or dataclasses.replace(PAPER, wheel_radius=true.wheel_radius,
                                              half_track=true.half_track)
     excitation = Excitation(config, nominal, torque_limit)
-    drive_headless(excitation, plant, Recorded(odometry, 0.01), 0.01)
+    drive_headless(excitation, plant, Recorded(odometry, 0.01), 0.01, joint_states)
     return excitation, np.array(states)
 
 
@@ -94,6 +98,49 @@ def test_with_the_plant_s_odometry_noise_within_10_percent(true):
     found = _fit(excitation, true)
     assert max(_errors(found, true)) < 0.10
     assert excitation.noise == pytest.approx(NOISE.twist_std, rel=0.2)
+
+
+def _geometry_and_model(excitation, model, true):
+    """r and R from the drive's joint_states, then m and J with them: both checked against
+    ``true``, the figures printed."""
+    times, _, velocities = excitation.samples()
+    geometry = fit_geometry(times, velocities, *excitation.wheel_samples(), IdentifyConfig())
+    print(geometry.lines()[0])
+    for value, interval, exact in ((geometry.wheel_radius, geometry.wheel_radius_interval,
+                                    true.wheel_radius),
+                                   (geometry.half_track, geometry.half_track_interval,
+                                    true.half_track)):
+        assert value == pytest.approx(exact, rel=0.005)
+        # The interval holds the estimate (to rounding) and is narrow.
+        assert interval[0] - 1e-9 <= value <= interval[1] + 1e-9
+        assert interval[1] - interval[0] < 0.01 * value
+    fitted = dataclasses.replace(model, wheel_radius=geometry.wheel_radius,
+                                 half_track=geometry.half_track)
+    found = fit_model(*excitation.samples(), fitted, IdentifyConfig(), noise=excitation.noise)
+    assert max(_errors(found, true)) < 0.02
+    return geometry
+
+
+@pytest.mark.parametrize('odometry', [OdometryConfig(), NOISE], ids=['exact', 'noise'])
+def test_wheel_radius_and_half_track_from_joint_states(odometry):
+    """The file's r and R 10-12 % off: joint_states with odometry give the plant's (plant_sim
+    publishes the wheel speeds of the odometry's twist), and m and J with them."""
+    excitation, _ = _drive(nominal=MISMEASURED, odometry=odometry, joint_states=True)
+    _geometry_and_model(excitation, MISMEASURED, PAPER)
+    # With the file's r and R the same drive gives m and J off by as much.
+    found = _fit(excitation, MISMEASURED)
+    assert abs(found.mass / PAPER.mass - 1.0) > 0.05
+
+
+def test_joint_states_that_do_not_follow_the_odometry_are_refused():
+    excitation, _ = _drive(joint_states=True)
+    times, _, velocities = excitation.samples()
+    wheel_times, speeds = excitation.wheel_samples()
+    # The wheels swapped: omega comes out of the difference with the wrong sign.
+    with pytest.raises(IdentificationError, match='omega on'):
+        fit_geometry(times, velocities, wheel_times, speeds[:, ::-1], IdentifyConfig())
+    with pytest.raises(IdentificationError, match='joint_states'):
+        fit_geometry(times, velocities, wheel_times[:5], speeds[:5], IdentifyConfig())
 
 
 def test_the_drive_keeps_to_its_bounds_and_ends_at_rest():
@@ -214,35 +261,44 @@ def _ode_robot_file(tmp_path):
     return str(path)
 
 
-@pytest.mark.ros
-@pytest.mark.slow
-def test_through_the_graph_against_plant_sim(tmp_path, monkeypatch):
-    """The identify node drives plant_sim in lockstep through odom and wheel_torques."""
+def drive_through_graph(path, values, timeout):
+    """The identify node (parameters ``values``) driving plant_sim of the file ``path`` in
+    lockstep, publishing joint_states, until the drive ends; ``(reason, excitation)``."""
     from rclpy.parameter import Parameter
 
-    from wmr_dualloop.core.identification import fit_model as fit
     from wmr_dualloop.nodes.identify_node import IdentifyNode
-    from wmr_dualloop.tools.identify import configs, file_parameters
-    path = _ode_robot_file(tmp_path)
     graph = InProcessGraph(path, nodes=('plant_sim',), extra={'plant_sim': {
-        'wait_for_subscribers': 2}})
+        'wait_for_subscribers': 2, 'publish_joint_states': True}})
     try:
-        values = file_parameters(path, {'identify.duration': 20.0})
         node = IdentifyNode(context=graph.context, parameter_overrides=[
             Parameter(k, value=list(v) if isinstance(v, tuple) else v)
             for k, v in values.items()])
         graph.executor.add_node(node)
-        assert graph.spin_until(lambda: node.ended is not None, timeout=240)
-        assert node.ended == 'end'
-        own, _, model = configs(values)
-        found = fit(*node.excitation.samples(), model, own, noise=node.excitation.noise)
-        assert max(_errors(found, PAPER)) < 0.02
-        # It started where the robot stood, not at the origin.
-        assert node.excitation._start[1:] == pytest.approx((1.0, -2.0))
+        assert graph.spin_until(lambda: node.ended is not None, timeout=timeout)
         graph.executor.remove_node(node)
         node.destroy_node()
+        return node.ended, node.excitation
     finally:
         graph.close()
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_through_the_graph_against_plant_sim(tmp_path, monkeypatch):
+    """The identify node drives plant_sim in lockstep through odom and wheel_torques."""
+    from wmr_dualloop.tools.identify import configs, file_parameters
+    path = _ode_robot_file(tmp_path)
+    # The node's file has the mismeasured geometry; plant_sim's robot is the paper's.
+    values = file_parameters(path, {'identify.duration': 20.0, 'model.wheel_radius':
+                                    MISMEASURED.wheel_radius, 'model.half_track':
+                                    MISMEASURED.half_track})
+    ended, excitation = drive_through_graph(path, values, 240)
+    assert ended == 'end'
+    own, _, model = configs(values)
+    assert len(excitation.wheel_samples()[0]) > 1000
+    _geometry_and_model(excitation, model, PAPER)
+    # It started where the robot stood, not at the origin.
+    assert excitation._start[1:] == pytest.approx((1.0, -2.0))
 
 
 def test_offline_from_a_recorded_tracking_run(tmp_path):
@@ -255,13 +311,47 @@ def test_offline_from_a_recorded_tracking_run(tmp_path):
     path = _ode_robot_file(tmp_path)
     config = load_experiment_config(path, {'plant_sim': {'start': 'reference'}})
     run = tmp_path / 'run.mcap'
-    write_recording(run, trace_messages(run_experiment(config, 40.0)))
+    trace = run_experiment(config, 40.0)
+    messages = trace_messages(trace)
+    write_recording(run, messages)
     out = tmp_path / 'identified.yaml'
     done = _tool('--from', str(run), '--params-file', path, '--out', str(out))
     assert done.returncode == 0, done.stderr
     assert 'mass     m = ' in done.stdout and 'R^2' in done.stdout
+    assert 'the file\'s (no joint_states)' in done.stdout
     found = load_experiment_config(str(out)).model
     assert max(_errors(found, PAPER)) < 0.02
+    # The same run with the robot's joint_states, fitted with a mismeasured geometry.
+    with_joints = tmp_path / 'joints.mcap'
+    write_recording(with_joints, messages + _joint_states(trace))
+    wrong = tmp_path / 'mismeasured.yaml'
+    document = yaml.safe_load(open(path, encoding='utf-8'))
+    document['/**']['ros__parameters']['model'].update(
+        wheel_radius=MISMEASURED.wheel_radius, half_track=MISMEASURED.half_track)
+    wrong.write_text(yaml.safe_dump(document))
+    done = _tool('--from', str(with_joints), '--params-file', str(wrong), '--out', str(out))
+    assert done.returncode == 0, done.stderr
+    assert 'from joint_states with odometry' in done.stdout
+    found = load_experiment_config(str(out)).model
+    assert found.wheel_radius == pytest.approx(PAPER.wheel_radius, rel=0.005)
+    assert found.half_track == pytest.approx(PAPER.half_track, rel=0.005)
+    assert max(_errors(found, PAPER)) < 0.02
+
+
+def _joint_states(trace):
+    """The wheel speeds of the trace's twists at its stamps, as plant_sim publishes them."""
+    from sensor_msgs.msg import JointState
+
+    from recording_support import stamp
+    period = float(trace.time[1] - trace.time[0])
+    out = []
+    for j, (v, omega) in enumerate(trace.state[:, 3:]):
+        msg = JointState()
+        msg.header.stamp = stamp(j, period)
+        msg.name = ['left_wheel_joint', 'right_wheel_joint']
+        msg.velocity = PAPER.wheel_speeds(v, omega).tolist()
+        out.append(('joint_states', msg))
+    return out
 
 
 def test_the_paper_s_disturbed_run_is_refused():

@@ -39,9 +39,10 @@ def _start_file(tmp_path, robot, noise=False):
     return str(path)
 
 
-def _identify(path):
+def _identify(path, joint_states=False):
     """The drive headless on the file's MuJoCo plant; the fit, and the robot's MuJoCo
-    figures."""
+    figures (with ``joint_states``: the fit with the wheel geometry fitted from the wheel
+    joints' speeds, and that geometry, as a pair)."""
     from wmr_dualloop.core.robot_model import load_robot
     from wmr_dualloop.core.simulation import scenario_odometry, scenario_plant, scenario_start
     from wmr_dualloop.tools.identify import configs, file_parameters
@@ -50,12 +51,21 @@ def _identify(path):
     plant = scenario_plant(config.scenario)
     plant.reset(scenario_start(config.scenario, None))
     excitation = Excitation(own, model, settings.torque_limit)
-    drive_headless(excitation, plant, scenario_odometry(config.scenario, 0.01), 0.01)
+    drive_headless(excitation, plant, scenario_odometry(config.scenario, 0.01), 0.01,
+                   joint_states)
     assert excitation.reason == 'end' and excitation.farthest < own.radius
     torques = excitation.samples()[1]
     assert np.max(np.abs(torques)) <= settings.torque_limit
-    found = fit_model(*excitation.samples(), model, own, noise=excitation.noise)
+    found = _fit(excitation, model, own, joint_states)
     return config, own, found, load_robot(config.scenario.plant.mujoco)
+
+
+def _fit(excitation, model, own, joint_states):
+    from wmr_dualloop.tools.identify import measured_geometry
+    wheels = excitation.wheel_samples() if joint_states else None
+    model, geometry, _ = measured_geometry(model, excitation.samples(), wheels, own)
+    found = fit_model(*excitation.samples(), model, own, noise=excitation.noise)
+    return (found, geometry) if joint_states else found
 
 
 def test_service_base_identified_and_tracking(tmp_path):
@@ -88,3 +98,40 @@ def test_paper_robot_identified(tmp_path, noise):
     tolerance = 0.10 if noise else 0.05
     assert found.mass == pytest.approx(robot.rolling_mass, rel=tolerance)
     assert found.inertia == pytest.approx(robot.yaw_inertia, rel=tolerance)
+
+
+@pytest.mark.parametrize('robot, tolerance', [('paper_robot', 0.005), ('service_base', 0.03)])
+def test_wheel_geometry_from_joint_states(tmp_path, robot, tolerance):
+    """The wheel joints' speeds against the base's twist: the paper robot's crowned tyres
+    roll on r and R; the service base's 4 cm treads scrub, which widens its effective half
+    track."""
+    _, own, (found, geometry), mujoco_robot = _identify(_start_file(tmp_path, robot),
+                                                        joint_states=True)
+    print(geometry.lines()[0])
+    assert geometry.wheel_radius == pytest.approx(mujoco_robot.wheel_radius, rel=0.01)
+    assert geometry.half_track == pytest.approx(mujoco_robot.half_track, rel=tolerance)
+    assert found.mass == pytest.approx(mujoco_robot.rolling_mass, rel=0.05)
+
+
+@pytest.mark.ros
+def test_service_base_identified_through_the_graph(tmp_path):
+    """The identify node beside plant_sim (lockstep, MuJoCo, publishing joint_states) on the
+    service base, from the paper's mass and inertia: describe's mass within 5 %, the wheel
+    geometry from joint_states, the yaw inertia with its interval."""
+    pytest.importorskip('rclpy')
+    from test_identification import drive_through_graph
+    from wmr_dualloop.tools.identify import configs, file_parameters
+    path = _start_file(tmp_path, 'service_base')
+    values = file_parameters(path, {'identify.duration': 20.0})
+    ended, excitation = drive_through_graph(path, values, 400)
+    assert ended == 'end'
+    own, _, model = configs(values)
+    found, geometry = _fit(excitation, model, own, True)
+    print('\n'.join([geometry.lines()[0], *found.lines()]))
+    from wmr_dualloop.core.robot_model import MujocoConfig, load_robot
+    robot = load_robot(MujocoConfig(model=str(tmp_path / 'service_base.xml')))
+    assert geometry.wheel_radius == pytest.approx(robot.wheel_radius, rel=0.01)
+    assert geometry.half_track == pytest.approx(robot.half_track, rel=0.03)
+    assert found.mass == pytest.approx(robot.rolling_mass, rel=0.05)
+    low, high = found.inertia_interval
+    assert low < found.inertia < high and 0.9 < found.inertia / robot.yaw_inertia < 1.5

@@ -44,7 +44,8 @@ TOPICS = {t.name: t for t in (
           'latency), for metrics and viewers'),
     Topic('joint_states', 'sensor_msgs/msg/JointState', 'state', 'plant_sim '
           '(`publish_joint_states`), a robot', 'wheel angles and speeds; the force '
-          'controller\'s measurement with `velocity_source: joint_states`'),
+          'controller\'s measurement with `velocity_source: joint_states`; identify\'s '
+          'wheel radius and half track'),
     Topic('desired_velocity', 'geometry_msgs/msg/TwistStamped', 'command', 'lmpc',
           'v_c, omega_c; stamp = the odometry it came from (remap to `cmd_vel` for a '
           'velocity-controlled robot)'),

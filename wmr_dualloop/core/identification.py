@@ -54,6 +54,22 @@ that are not physical (a gain not positive, m or J outside ModelConfig's range, 
 wider than ``identify.max_interval`` of the estimate, or a friction term significantly
 negative).
 
+Wheel radius and half track (:func:`fit_geometry`), when the robot publishes its wheel speeds
+(``joint_states``): from the rolling kinematics (the paper's convention: the left
+wheel's speed w_l turns the robot toward +omega)::
+
+    v = r (w_l + w_r) / 2,    omega = (r / R) (w_l - w_r) / 2
+
+each a regression through the origin, of the odometry's twist on the wheel speeds
+interpolated to the odometry's stamps, both filtered by the fit's low-pass (the same linear
+filter on both sides keeps the equation and removes the noise): r from the first, r / R from
+the second, R their ratio; intervals by the same block bootstrap (the two channels drawn with
+the same blocks, so R's draws pair r's). Assumptions: the odometry's twist does not come from
+these wheel speeds (wheel odometry computed with the file's r and R gives those back: use a
+twist from elsewhere, a laser or visual odometry, an external tracker); the wheels roll
+without slip (slip and tyre scrub make r and R the effective ones, which is what turns wheel
+torques into the robot's motion). m and J are then computed with the fitted r and R.
+
 Excitation (:class:`Excitation`, ``reset``/``step`` like the other components, one step per
 odometry): at rest for ``identify.listen`` seconds (the odometry noise is measured there),
 then segments of ``identify.cycle`` seconds in turn: spinning on the spot at +omega_0,
@@ -470,13 +486,14 @@ def _interval(name, value, draws, config):
 
 
 def _channel(x, y, theta, period, config, snr):
-    """The :class:`ChannelFit` of one channel's rows and its bootstrap draws of b."""
+    """The :class:`ChannelFit` of one channel's rows and the bootstrap draws of its first
+    parameter."""
     residual = y - x @ theta
     r2 = 1.0 - float(np.sum(residual ** 2) / np.sum((y - y.mean()) ** 2))
     block = max(1, int(round(config.block / period)))
     count = max(len(y) // block, 1)
     rng = np.random.default_rng(BOOTSTRAP_SEED)
-    draws = np.empty((BOOTSTRAP_SAMPLES, 3))
+    draws = np.empty((BOOTSTRAP_SAMPLES, x.shape[1]))
     # Circular blocks: every row is drawn equally often (plain moving blocks underweight
     # the ends, where the braking is).
     for i in range(BOOTSTRAP_SAMPLES):
@@ -484,10 +501,92 @@ def _channel(x, y, theta, period, config, snr):
                  % len(y)).ravel()
         draws[i] = _solve(x[index], y[index])
     intervals = tuple(tuple(float(q) for q in np.percentile(draws[:, j], [2.5, 97.5]))
-                      for j in range(3))
+                      for j in range(x.shape[1]))
     fit = ChannelFit(parameters=tuple(float(t) for t in theta), intervals=intervals, r2=r2,
                      residual=float(np.sqrt(np.mean(residual ** 2))), snr=float(snr))
     return fit, draws[:, 0]
+
+
+@dataclasses.dataclass(frozen=True)
+class Geometry:
+    """Wheel radius and half track fitted from wheel speeds and odometry (module docstring):
+    the estimates, their 95 % intervals, both regressions (:class:`ChannelFit` of ``[r]``
+    and ``[r / R]``), and the data span."""
+
+    wheel_radius: float
+    wheel_radius_interval: tuple
+    half_track: float
+    half_track_interval: tuple
+    linear: ChannelFit
+    angular: ChannelFit
+    seconds: float
+
+    def lines(self):
+        """The estimates as text lines, each with its interval."""
+        (r_lo, r_hi), (h_lo, h_hi) = self.wheel_radius_interval, self.half_track_interval
+        return [f'wheel radius r = {self.wheel_radius:.5g} m  [{r_lo:.5g}, {r_hi:.5g}], half '
+                f'track R = {self.half_track:.5g} m  [{h_lo:.5g}, {h_hi:.5g}]: from '
+                f'joint_states with odometry ({self.seconds:.1f} s; R^2 {self.linear.r2:.4f} '
+                f'on v, {self.angular.r2:.4f} on omega)']
+
+
+def fit_geometry(times, velocities, wheel_times, wheel_speeds, config: IdentifyConfig):
+    """Fit r and R (module docstring) to the odometry's ``velocities`` (n, 2) ``[v, omega]``
+    at ``times`` (n,) and the wheel speeds (m, 2) ``[w_l, w_r]`` [rad/s] at ``wheel_times``
+    (m,), interpolated to the odometry's times within their span. Returns a
+    :class:`Geometry`; raises :class:`IdentificationError` for a fit it cannot trust (too
+    little of either motion, R^2 below ``identify.min_r2``, r or R outside ModelConfig's
+    range or its interval wider than ``identify.max_interval``)."""
+    times = np.asarray(times, dtype=float)
+    wheel_times = np.asarray(wheel_times, dtype=float)
+    wheel_speeds = np.asarray(wheel_speeds, dtype=float).reshape(-1, 2)
+    if len(wheel_times) < 10:
+        raise IdentificationError(f'too little excitation: {len(wheel_times)} joint_states '
+                                  'samples')
+    velocities = np.asarray(velocities, dtype=float).reshape(-1, 2)
+    inside = (times >= wheel_times[0]) & (times <= wheel_times[-1])
+    # Both on a grid of the odometry's median period over their common span.
+    period = float(np.median(np.diff(times))) if len(times) > 1 else 0.0
+    if not period > 0.0 or inside.sum() < 10:
+        raise IdentificationError('too little excitation: fewer than 10 odometry samples '
+                                  'within the joint_states\' span')
+    span = times[inside]
+    grid = span[0] + period * np.arange(int((span[-1] - span[0]) / period) + 1)
+    speeds, velocities = ([np.interp(grid, t, values[:, i]) for i in range(2)]
+                          for t, values in ((wheel_times, wheel_speeds), (times, velocities)))
+    speeds, velocities = np.column_stack(speeds), np.column_stack(velocities)
+    seconds = period * (len(grid) - 1)
+    if seconds < MIN_SECONDS:
+        raise IdentificationError(f'too little excitation: {seconds:.1f} s of joint_states '
+                                  f'with odometry, {MIN_SECONDS:g} s at least')
+    filt, edge = _lowpass(config.filter_cutoff, period)
+    rolled = filtfilt(*filt, np.column_stack(wheel_sum_difference(speeds.T)) / 2.0,
+                      axis=0)[edge:-edge]
+    measured = filtfilt(*filt, velocities, axis=0)[edge:-edge]
+    fits = []
+    for i, name in enumerate(('v on (w_l + w_r) / 2', 'omega on (w_l - w_r) / 2')):
+        x, y = rolled[:, i:i + 1], measured[:, i]
+        if not np.std(x) > 0.0:
+            raise IdentificationError(f'too little excitation: the wheels never turned for '
+                                      f'{name}')
+        fit, draws = _channel(x, y, _solve(x, y), period, config, math.inf)
+        if not fit.gain > 0.0:
+            raise IdentificationError(f'not physical: {name} gives {fit.gain:.3g} (it must be '
+                                      'positive): joint_states\' signs or order are not the '
+                                      'paper\'s (its first wheel turns the robot toward '
+                                      '+omega, both positive rolling forward)')
+        if fit.r2 < config.min_r2:
+            raise IdentificationError(f'residual too large fitting {name}: R^2 {fit.r2:.2f}, '
+                                      f'{config.min_r2:g} needed (wheels slipping?)')
+        fits.append((fit, draws))
+    (linear, radii), (angular, ratios) = fits
+    radius = linear.gain
+    half_track = radius / angular.gain
+    return Geometry(wheel_radius=radius, wheel_radius_interval=_interval(
+                        'wheel_radius', radius, radii, config),
+                    half_track=half_track, half_track_interval=_interval(
+                        'half_track', half_track, radii / ratios, config),
+                    linear=linear, angular=angular, seconds=float(seconds))
 
 
 class Excitation:
@@ -549,6 +648,7 @@ class Excitation:
         self.reason = None
         self._start = None
         self._times, self._torques, self._velocities, self._phases = [], [], [], []
+        self._wheel_times, self._wheel_speeds = [], []
         first = self.config.initial_amplitude * self.bound
         self.amplitude = {kind: [first, first] for kind in self.operating}
         self.parameters = tuple((g, 0.0, 0.0) for g in self.model.input_gains)
@@ -580,6 +680,19 @@ class Excitation:
         index = [i for i, p in enumerate(self._phases) if p in phases]
         return (np.asarray(self._times)[index], np.asarray(self._torques).reshape(-1, 2)[index],
                 np.asarray(self._velocities).reshape(-1, 2)[index])
+
+    def wheel_samples(self):
+        """``(times (m,), speeds (m, 2))`` of the wheel speeds recorded while the drive
+        moved (:meth:`record_wheels`), for :func:`fit_geometry`."""
+        return (np.asarray(self._wheel_times, dtype=float),
+                np.asarray(self._wheel_speeds, dtype=float).reshape(-1, 2))
+
+    def record_wheels(self, t, speeds):
+        """Record the wheel speeds ``[w_l, w_r]`` [rad/s] measured at ``t`` (joint_states),
+        from the excitation on."""
+        if self.phase in ('excite', 'brake'):
+            self._wheel_times.append(float(t))
+            self._wheel_speeds.append(tuple(float(w) for w in speeds))
 
     def step(self, t, measured):
         """Wheel torques for the odometry ``measured = [x, y, theta, v, omega]`` at ``t``."""
@@ -779,16 +892,23 @@ def tuned_parameters(identified: Identification, force, config: IdentifyConfig):
             'force_controller': controller}
 
 
-def drive_headless(excitation, plant, sensor, period):
+def drive_headless(excitation, plant, sensor, period, joint_states=False):
     """Run ``excitation`` on a plant (:class:`~.plant.Plant` interface) through the odometry
     ``sensor`` (:class:`~.odometry.OdometrySensor`), one step per ``period``, until it is
-    done; the plant starts where it was reset."""
+    done; the plant starts where it was reset. With ``joint_states`` the wheel speeds are
+    recorded too, as ``plant_sim`` publishes them: the MuJoCo plant's wheel joints', the ODE
+    plant's from the odometry's twist (ideal encoders)."""
     excitation.reset()
     sensor.reset()
     t0 = plant.time
+    wheels = getattr(plant, 'wheel_states', None)
     for j in range(int(math.ceil(excitation.total_time / period)) + 1):
         t = t0 + j * period
-        torques = excitation.step(t, sensor.step(t - t0, plant.odometry()))
+        measured = sensor.step(t - t0, plant.odometry())
+        torques = excitation.step(t, measured)
+        if joint_states:
+            excitation.record_wheels(t, wheels()[1] if wheels is not None
+                                     else plant.model.wheel_speeds(*measured[3:]))
         if excitation.done:
             break
         plant.step(torques, period)

@@ -105,6 +105,13 @@ class ModelConfig(Validated):
         return (1.0 / (self.mass * self.wheel_radius),
                 self.half_track / (self.inertia * self.wheel_radius))
 
+    def wheel_speeds(self, v, omega):
+        """``[w_l, w_r] = [(v + R omega) / r, (v - R omega) / r]``: the wheel speeds [rad/s]
+        that roll the twist without slip (the inverse of ``v = r (w_l + w_r) / 2``,
+        ``omega = r (w_l - w_r) / (2 R)``)."""
+        r, R = self.wheel_radius, self.half_track
+        return np.array([v + R * omega, v - R * omega]) / r
+
 
 @dataclasses.dataclass(frozen=True)
 class FrictionConfig(Validated):

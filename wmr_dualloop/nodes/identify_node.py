@@ -6,7 +6,9 @@ Run by ``wmr-identify`` (:mod:`..tools.identify`), which gives it the parameter 
 :meth:`~..core.identification.Excitation.step`, published through the force controller's
 own :class:`~.torque_output.TorqueOutput` (``wheel_torques`` or ``effort_commands``, stamped
 with the odometry's stamp): the robot is driven as the force controller will drive it. Time
-is the odometry's stamps (system clock or simulated, whichever the robot stamps with).
+is the odometry's stamps (system clock or simulated, whichever the robot stamps with). The
+wheel speeds of ``joint_states`` (of ``joints``, when the robot publishes them) are recorded
+with their stamps, for the fit of the wheel radius and half track.
 
 It ends (:attr:`IdentifyNode.ended`) when the drive is done (``end``: the excitation's
 duration; ``radius``: the robot went farther than ``identify.radius``; ``interrupted``:
@@ -21,7 +23,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from ..core.identification import Excitation
-from . import MessageFilter, finite, listen, read_odometry
+from . import MessageFilter, finite, listen, read_odometry, stamp_ns
 from .parameters import ParameterSet
 from .torque_output import TorqueOutput
 
@@ -46,6 +48,7 @@ class IdentifyNode(Node):
         self._last_wall = None
         self.filter = MessageFilter(self)
         listen(self, 'odom', self._on_odom, raw=True)
+        listen(self, 'joint_states', self._on_joints)
         self.create_timer(CHECK_PERIOD, self._check, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def stop(self, reason='interrupted'):
@@ -68,6 +71,15 @@ class IdentifyNode(Node):
         self.output.publish(ns, torques)
         if self.ended is None and self.excitation.done:
             self.ended = self.excitation.reason or 'end'
+
+    def _on_joints(self, msg):
+        names = list(msg.name)
+        joints = self.settings.joints
+        speeds = [msg.velocity[names.index(n)] for n in joints] \
+            if all(n in names for n in joints) and len(msg.velocity) == len(names) else None
+        if self.filter.check('joint_states', speeds is not None and finite(speeds),
+                             f'expected finite velocities of {", ".join(joints)}'):
+            self.excitation.record_wheels(stamp_ns(msg.header.stamp) / 1e9, speeds)
 
     def _check(self):
         if self._last_wall is None or self.ended not in (None, 'odometry'):

@@ -100,8 +100,7 @@ class PlantSimNode(Node):
         self.odometry = scenario_odometry(scenario, self.period)
         true_model = self.plant.model if scenario.robot == 'torque' else scenario.plant.model
         self.drive = Drive(scenario.drive, true_model.input_gains)
-        self.half_track = true_model.half_track
-        self.wheel_radius = true_model.wheel_radius
+        self.true_model = true_model
         self.engine = scenario.plant.engine
         self.state0 = scenario_start(scenario, make_trajectory(configs['trajectory']))
         self._nominal = configs['model']
@@ -225,9 +224,7 @@ class PlantSimNode(Node):
             if self.engine == 'mujoco':
                 self._wheel_angles, speeds = self.plant.wheel_states()
             else:
-                v, w = measured[3:]
-                speeds = np.array([v + self.half_track * w, v - self.half_track * w]) \
-                    / self.wheel_radius
+                speeds = self.true_model.wheel_speeds(*measured[3:])
                 self._wheel_angles = self._wheel_angles + speeds * (self.period if t > 0
                                                                     else 0.0)
             set_stamp(self._joints.header.stamp, ns)

@@ -9,8 +9,11 @@ through ``odom`` and ``wheel_torques`` (or ``effort_commands``) as the force con
 with FILE's ``output``, ``joints``, ``effort_joints`` and ``torque_limit``, within FILE's
 ``identify.*`` bounds (:mod:`..core.identification`), then fits the model. ``--dry-run``
 prints the bounds and the duration and does not move the robot. ``--from`` fits the same
-model to a recording's ``odom`` and ``wheel_torques``. Wheel radius and half track are
-FILE's ``model.*``.
+model to a recording's ``odom`` and ``wheel_torques``. Wheel radius and half track are fitted
+from the wheel speeds of ``joint_states`` (FILE's ``joints``) against the odometry's twist
+when the robot publishes them (online) or the recording has them
+(:func:`~..core.identification.fit_geometry`), else they are FILE's ``model.*``; it prints
+which, and writes the fitted ones.
 
 It prints each estimate with its 95 % interval and the fit's residual, and writes a copy of
 FILE with ``model.mass``, ``model.inertia``, the observer's initial disturbance and drive
@@ -25,6 +28,7 @@ Exit status: 0 done and written; 2 a configuration error; 3 the fit refused; 4 t
 """
 
 import argparse
+import dataclasses
 import signal
 import sys
 import time
@@ -34,7 +38,7 @@ import yaml
 
 from ..core.config import NODE_CONFIGS, build, read_parameter_file, section_key
 from ..core.errors import ConfigError, IdentificationError, WmrError
-from ..core.identification import Excitation, fit_model, tuned_parameters
+from ..core.identification import Excitation, fit_geometry, fit_model, tuned_parameters
 from ..core.force_controller import ForceConfig
 from ..core.node_settings import IdentifyNodeConfig
 from ..core.plant import ModelConfig
@@ -101,26 +105,51 @@ def _set(params, dotted, value):
 
 
 def recorded_samples(path, joints):
-    """``(times, torques (n, 2) in joints order, velocities (n, 2))`` of a recording's
-    ``odom`` and the ``wheel_torques`` answering each odometry (matched by stamp)."""
+    """``((times, torques (n, 2) in joints order, velocities (n, 2)), wheels)`` of a
+    recording's ``odom`` and the ``wheel_torques`` answering each odometry (matched by
+    stamp); ``wheels``: ``(times (m,), speeds (m, 2))`` of its ``joint_states`` of the
+    joints, or None when it has none."""
     from ..nodes import stamp_ns
     from ..recording.reader import iter_messages, open_recording
     recording = open_recording(path)
     recording.require(('odom', 'wheel_torques'))
-    odometry, torques = {}, {}
-    for topic, _, msg in iter_messages(recording, ('odom', 'wheel_torques')):
+    odometry, torques, speeds = {}, {}, {}
+    for topic, _, msg in iter_messages(recording, ('odom', 'wheel_torques', 'joint_states')):
         ns = stamp_ns(msg.header.stamp)
+        names = list(getattr(msg, 'name', ()))
         if topic == 'odom':
             odometry[ns] = (msg.twist.twist.linear.x, msg.twist.twist.angular.z)
-        elif all(j in msg.name for j in joints) and len(msg.effort) == len(msg.name):
-            names = list(msg.name)
+        elif not all(j in names for j in joints):
+            continue
+        elif topic == 'wheel_torques' and len(msg.effort) == len(names):
             torques[ns] = tuple(msg.effort[names.index(j)] for j in joints)
+        elif topic == 'joint_states' and len(msg.velocity) == len(names):
+            speeds[ns] = tuple(msg.velocity[names.index(j)] for j in joints)
     stamps = sorted(set(odometry) & set(torques))
     if not stamps:
         raise IdentificationError(f'{path}: no odom answered by wheel_torques of the joints '
                                   f'{", ".join(joints)}')
+    wheels = None
+    if speeds:
+        wheel_stamps = sorted(speeds)
+        wheels = (np.array(wheel_stamps) / 1e9, np.array([speeds[s] for s in wheel_stamps]))
     return (np.array(stamps) / 1e9, np.array([torques[s] for s in stamps]),
-            np.array([odometry[s] for s in stamps]))
+            np.array([odometry[s] for s in stamps])), wheels
+
+
+def measured_geometry(model, samples, wheels, config):
+    """``(model, geometry, line)``: the model with r and R fitted from ``wheels`` (``(times,
+    speeds)`` of joint_states, or None) against the odometry of ``samples``, the
+    :class:`~..core.identification.Geometry` (None without wheels), and a line saying which
+    were used."""
+    if wheels is None or not len(wheels[0]):
+        return model, None, (f'wheel radius r = {model.wheel_radius:g} m, half track R = '
+                             f'{model.half_track:g} m: the file\'s (no joint_states)')
+    times, _, velocities = samples
+    geometry = fit_geometry(times, velocities, *wheels, config)
+    model = dataclasses.replace(model, wheel_radius=geometry.wheel_radius,
+                                half_track=geometry.half_track)
+    return model, geometry, geometry.lines()[0]
 
 
 def drive(values, ros_args):
@@ -203,7 +232,7 @@ def main(argv=None):
     reason, noise = 'end', None
     try:
         if args.recording:
-            samples = recorded_samples(args.recording, settings.joints)
+            samples, wheels = recorded_samples(args.recording, settings.joints)
         else:
             reason, excitation = drive(values, ros_args)
             print(f'wmr-identify: drive ended ({reason}); farthest {excitation.farthest:.3f} m '
@@ -211,15 +240,20 @@ def main(argv=None):
             if reason in ('interrupted', 'odometry', 'no odometry'):
                 return STATUS[reason]
             samples, noise = excitation.samples(), excitation.noise
+            wheels = excitation.wheel_samples()
+        model, geometry, source = measured_geometry(model, samples, wheels, own)
         identified = fit_model(*samples, model, own, noise=noise)
         changes = tuned_parameters(identified, force, own)
+        if geometry is not None:
+            changes['shared'].update({'model.wheel_radius': round(geometry.wheel_radius, 5),
+                                      'model.half_track': round(geometry.half_track, 5)})
     except ConfigError as exc:
         print(f'wmr-identify: configuration error: {exc}', file=sys.stderr)
         return 2
     except WmrError as exc:
         print(f'wmr-identify: refused: {exc}; nothing written', file=sys.stderr)
         return STATUS[reason] or 3
-    lines = identified.lines()
+    lines = [source, *identified.lines()]
     print('\n'.join(lines))
     write_identified(args.params_file, args.out, changes, lines)
     print(f'wrote {args.out}')
