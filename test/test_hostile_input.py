@@ -77,7 +77,7 @@ def test_the_observer_integrates_a_long_gap_in_bounded_work():
 
 
 def test_the_force_controller_steps_through_a_stamp_15_years_ahead_at_once():
-    controller = ForceController(ForceConfig(), ModelConfig(), 0.1)
+    controller = ForceController(ForceConfig(), ModelConfig(), 0.1, 0.01)
     controller.offer(0.0, [(0.3, 0.0)])
     for k in range(5):
         controller.step(0.01 * k, (0.0, 0.0))
