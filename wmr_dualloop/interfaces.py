@@ -83,6 +83,10 @@ TOPICS = {t.name: t for t in (
           'the true lumped disturbance'),
     Topic('plant_status', 'std_msgs/msg/Float64MultiArray', 'state', 'plant_sim',
           'per answered odometry: the fields of `PLANT_STATUS_FIELDS`'),
+    Topic('received', 'std_msgs/msg/Header', 'command', 'recorder, foxglove_bridge, the '
+          'launcher\'s observer', 'an observer\'s receipt: `frame_id` its node name, `stamp` '
+          'the newest odometry stamp it has taken (0 before the first), sent once it has '
+          'matched every topic it reads'),
     Topic('/clock', 'rosgraph_msgs/msg/Clock', 'clock', 'plant_sim (`publish_clock`)',
           'simulated time'),
     Topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', 'command', 'every node',

@@ -14,7 +14,7 @@ from ..core.config import load_experiment_config
 from ..core.errors import WmrError
 from ..core.metrics import compute_metrics
 from ..core.simulation import make_plant
-from ..recording.reader import iter_messages, open_recording
+from ..recording.reader import iter_messages, open_recording, recorded_samples
 from .diagnostics import DiagnosticsTimeline
 from .trace import TOPICS, TraceBuilder, TraceError, required_topics
 
@@ -22,10 +22,12 @@ from .trace import TOPICS, TraceBuilder, TraceError, required_topics
 class Run:
     """One analysed recording."""
 
-    def __init__(self, label, recording, config, trace, metrics, seconds, health=None):
+    def __init__(self, label, recording, config, trace, metrics, seconds, health=None,
+                 samples=None):
         self.label, self.recording, self.config = label, recording, config
         self.trace, self.metrics, self.seconds = trace, metrics, seconds
         self.health = health      # the diagnostics rows (analysis.diagnostics)
+        self.samples = samples    # per topic: samples, first, last, gaps (recording.samples)
 
 
 def recorded_config(recording, override=None):
@@ -96,6 +98,8 @@ def analyse(path, label=None, namespace=None, config_path=None, note=None):
         # run itself, not from the file. Analyse the odometry stamps that have every topic.
         trace = builder.trace(complete=False)
         note(f'{path}: {builder.dropped} odometry stamps without every topic left out ({exc})')
+    for topic, count in builder.interpolated.items():
+        note(f'{path}: {count} missed sample(s) on {topic} interpolated')
     for topic, count in builder.malformed.items():
         note(f'{path}: {count} malformed message(s) on {topic} dropped')
     metrics = compute_metrics(trace)
@@ -103,4 +107,4 @@ def analyse(path, label=None, namespace=None, config_path=None, note=None):
     metrics['realtime_factor'] = float(trace.time[-1] / wall) if wall > 0 else float('nan')
     health = timeline.rows((builder.t_start_ns or 0) / 1e9)
     return Run(label or os.path.basename(path), recording, config, trace, metrics,
-               time.perf_counter() - started, health)
+               time.perf_counter() - started, health, recorded_samples(recording))

@@ -19,11 +19,16 @@ MCAP recording later; messages are read by attribute only, so decoded recordings
 ========================  =================================================================
 
 Inner-rate rows are the odometry stamps; the other inner-rate topics are matched to them by
-stamp. A message seen twice (a lockstep retransmission) counts once. Rows at the end that some
-topic has not answered (the run stopped between two messages) are dropped; a row missing in
-the middle raises :class:`TraceError`, or with ``complete=False`` is dropped and counted in
-:attr:`TraceBuilder.dropped`. A run without our force controller (a velocity-controlled robot)
-has none of its topics: torques, command and estimates are then nan.
+stamp. A message seen twice (a lockstep retransmission) counts once. A sample a topic missed
+between two it has, up to :data:`MAX_INTERPOLATED` rows in a row (a message lost under load),
+is linearly interpolated from them (yaw along the shorter arc) and counted in
+:attr:`TraceBuilder.interpolated`; a missed odometry sample is a missing row (the metrics are
+over the rows there are). Rows at the start or the end that some topic has not answered (a
+subscriber late to match, the run stopped between two messages) are dropped; a longer gap in
+the middle (a node down for a while) raises :class:`TraceError`, or with ``complete=False`` is
+dropped; both kinds are counted in :attr:`TraceBuilder.dropped`. A run without our force
+controller (a velocity-controlled robot) has none of its topics: torques, command and
+estimates are then nan.
 
 Times are trajectory times: the stamps minus ``t_start``, which the ``lmpc_status`` rows give
 (``stamp - trajectory_time``; 0 for a recording without that field), so a run stamped with the
@@ -46,6 +51,8 @@ from ..interfaces import (FORCE_TOPICS, INNER_TOPICS, PLANT_STATUS_FIELDS, REASO
 from ..nodes import quaternion_to_yaw, stamp_ns
 
 OUTER_TOPICS = ('lmpc_status',)
+MAX_INTERPOLATED = 5           # consecutive rows a topic may miss and still be interpolated
+_POSES = ('odom', 'ground_truth', 'reference')   # column 2 is a yaw
 STATE_TOPIC = 'ground_truth'   # the true state, when the plant publishes it apart from odom
 TOPICS = INNER_TOPICS + (STATE_TOPIC,) + OUTER_TOPICS + ('plant_status',)
 
@@ -90,6 +97,31 @@ def _columns(msg, wanted, cache):
     return index
 
 
+def _short_gaps(here):
+    """The rows missing from ``here`` (bool per row) in runs of at most
+    :data:`MAX_INTERPOLATED` with a present row on both sides."""
+    fill = np.zeros_like(here)
+    present = np.nonzero(here)[0]
+    for before, after in zip(present[:-1], present[1:]):
+        if 1 < after - before <= MAX_INTERPOLATED + 1:
+            fill[before + 1:after] = True
+    return fill
+
+
+def _interpolate(rows, stamps, topic):
+    """A topic's values at ``stamps`` (int ns) from its ``rows`` {stamp: values}, linear
+    between the neighbouring samples (yaw unwrapped, then wrapped to (-pi, pi])."""
+    known = np.array(sorted(rows), dtype=np.int64)
+    values = np.array([rows[s] for s in known.tolist()], dtype=float)
+    if topic in _POSES:
+        values[:, 2] = np.unwrap(values[:, 2])
+    out = np.column_stack([np.interp(stamps, known, values[:, k])
+                           for k in range(values.shape[1])])
+    if topic in _POSES:
+        out[:, 2] = np.pi - np.mod(np.pi - out[:, 2], 2 * np.pi)
+    return out
+
+
 def _well_formed(topic, msg):
     if topic == 'wheel_torques':
         return tuple(msg.name) == WHEEL_JOINTS and len(msg.effort) == 2
@@ -112,6 +144,7 @@ class TraceBuilder:
         self.counts = dict.fromkeys(TOPICS, 0)
         self.wall_time = float('nan')
         self.dropped = 0
+        self.interpolated = {}
         self.malformed = {}
         self.t_start_ns = None
         self._done_ns = None
@@ -215,10 +248,14 @@ class TraceBuilder:
         present = np.ones(stamps.size, dtype=bool)
         inner = [t for t in INNER_TOPICS + (STATE_TOPIC,) if self.counts[t]]
         state_topic = STATE_TOPIC if STATE_TOPIC in inner else 'odom'
+        fills = {}
         for topic in inner[1:]:
             rows = self._rows[topic]
             here = np.fromiter((s in rows for s in stamps.tolist()), bool, stamps.size)
-            gaps = np.nonzero(~here)[0]
+            fills[topic] = _short_gaps(here)
+            here |= fills[topic]
+            first = int(np.argmax(here))    # rows before a topic's first sample are dropped
+            gaps = np.nonzero(~here[first:])[0] + first
             if complete and gaps.size and here[gaps[0]:].any():
                 raise TraceError(f'{topic}: no message for the odometry stamp '
                                  f'{stamps[gaps[0]] * 1e-9:.6f} s')
@@ -230,8 +267,21 @@ class TraceBuilder:
         self.dropped = int(np.count_nonzero(~keep[:last[-1] + 1]))
         stamps = stamps[keep]
         nan = np.full((stamps.size, 2), np.nan)
-        columns = {topic: np.array([self._rows[topic][s] for s in stamps.tolist()], dtype=float)
-                   if topic in inner else nan for topic in INNER_TOPICS + (state_topic,)}
+        columns = {}
+        self.interpolated = {}
+        for topic in INNER_TOPICS + (state_topic,):
+            if topic not in inner:
+                columns[topic] = nan
+                continue
+            rows = self._rows[topic]
+            width = len(next(iter(rows.values())))
+            values = np.array([rows.get(s, (np.nan,) * width) for s in stamps.tolist()],
+                              dtype=float)
+            fill = fills[topic][keep] if topic in fills else np.zeros(stamps.size, bool)
+            if fill.any():
+                values[fill] = _interpolate(rows, stamps[fill], topic)
+                self.interpolated[topic] = int(np.count_nonzero(fill))
+            columns[topic] = values
         t_start = self.t_start_ns or 0
         time = (stamps - t_start) / 1e9
         outer = np.array([self._outer[s] for s in sorted(self._outer)],

@@ -14,6 +14,14 @@ from .validation import Validated, spec
 MODES = ('lockstep', 'realtime')
 
 
+def realtime_priority():
+    """The spec of a node's ``realtime_priority`` (the inner loop's nodes have one)."""
+    return spec('SCHED_FIFO priority of every thread of the process, 1 (lowest) to 99, where '
+                'the system permits it (CAP_SYS_NICE or RLIMIT_RTPRIO; refused: said at '
+                'start-up, normal priority kept); 0: the normal scheduler', 0, kind=int, lo=0,
+                hi=99)
+
+
 @dataclasses.dataclass(frozen=True)
 class LmpcNodeConfig(Validated):
     """What the lmpc node adds to :class:`MotionConfig`."""
@@ -65,6 +73,7 @@ class ForceNodeConfig(Validated):
                                 'joint_states (wheel speeds w of joints: v = r (w_0 + w_1) / 2, '
                                 'omega = r (w_0 - w_1) / (2 R)); each message of that topic '
                                 'is answered', 'odometry', choices=('odometry', 'joint_states'))
+    realtime_priority: int = realtime_priority()
 
     def __post_init__(self):
         super().__post_init__()
@@ -89,6 +98,19 @@ class PlantNodeConfig(Validated):
     wait_for_drivers: int = spec('publishers of what drives the robot (wheel_torques, or '
                                  'cmd_vel for robot: velocity) to wait for before t = 0', 1,
                                  kind=int, lo=0, hi=100)
+    wait_for_observers: int = spec('observers (recorder, Foxglove bridge, the launcher\'s '
+                                   'observer) whose receipts on `received` to wait for before '
+                                   't = 0; in lockstep the run then never leads the slowest '
+                                   'by more than observer_lag samples (the launcher: 1, 2 with '
+                                   'a bridge)', 0, kind=int, lo=0, hi=100)
+    observer_lag: int = spec('lockstep: odometry samples the plant may publish past the newest '
+                             'one every observer has acknowledged; below the topics\' history '
+                             'depth (100), so no reliable writer overwrites a sample an '
+                             'observer has not taken', 20, kind=int, lo=1, hi=80)
+    observer_timeout: float = spec('lockstep: wall seconds the run waits for an observer\'s '
+                                   'receipt before going on without it (warned; waited for '
+                                   'again once it has caught up)', 5.0, lo=0.0, lo_open=True,
+                                   hi=3600.0)
     start_timeout: float = spec('longest wall time to wait for them before starting anyway '
                                 '[s]; 0: forever', 30.0, lo=0.0, hi=3600.0)
     stall_timeout: float = spec('lockstep: wall seconds without the awaited torques before '
@@ -100,6 +122,7 @@ class PlantNodeConfig(Validated):
                        'robot\'s driver does', 'simulation', choices=('simulation', 'system'))
     publish_joint_states: bool = spec('publish joint_states (wheel angles and speeds)', False,
                                       kind=bool)
+    realtime_priority: int = realtime_priority()
 
     def __post_init__(self):
         super().__post_init__()

@@ -41,7 +41,8 @@ Health on ``/diagnostics`` (1 Hz wall clock, the clock of the plan-wait timer): 
 newest plan is older than two outer periods (following a stored plan, or stopping), ERROR
 while it holds the robot at rest for lack of commands or when no measurement came for a
 second; with the plan age, clamped commands, dropped messages, saturated steps and steps whose
-torque the overspeed governor limited.
+torque the overspeed governor limited. ``realtime_priority`` runs the process at real-time
+priority (:mod:`.scheduling`).
 """
 
 import math
@@ -64,6 +65,7 @@ from .clock_check import ClockCheck
 from .diagnostics import ERROR, OK, WARN, Diagnostics
 from .parameters import ParameterSet
 from .plan_message import read_plan
+from .scheduling import use_realtime_priority
 
 SILENT_AFTER = 1.0   # wall s without a measurement before the status says so
 
@@ -131,6 +133,7 @@ class ForceControllerNode(Node):
             f'{loop}, limits |v| <= {force.limits.v_max:g} m/s, |omega| <= '
             f'{force.limits.omega_max:g} rad/s, torque limit {force.torque_limit:g} N m, mode '
             f'{settings.mode}, measuring {settings.velocity_source}, output {settings.output}')
+        use_realtime_priority(settings.realtime_priority, self.get_logger())
         self.diagnostics.start()
 
     # -- commands --------------------------------------------------------------------------

@@ -25,6 +25,12 @@ changes are applied, and the node's time (``/clock`` with ``use_sim_time``, else
 is broadcast, every ``time_period`` of wall time, so Foxglove's timeline follows the graph in
 lockstep and in realtime. At 1 Hz of wall time ``/diagnostics`` gets one status of the bridge
 (clients, channels, forwarded messages, the backlog bound and policy).
+
+The bridge is an observer of the graph (:mod:`.receipts`): it always takes ``odom`` (one more
+raw subscription, whose stamps it acknowledges on ``received``), and is ready once every topic
+it subscribes has its publishers matched, so a lockstep plant with ``wait_for_observers``
+never outpaces its ROS subscriptions (``queue_depth``). A client slower than the graph loses
+the oldest of its ``backlog`` instead: the graph does not wait for a viewer's network.
 """
 
 import sys
@@ -37,10 +43,11 @@ from ..live.settings import BridgeSettings
 from ..recording import GRAPH_TOPICS
 from ..recording.schema import SchemaError
 from ..interfaces import message_class
-from . import main_loop
+from . import header_stamp_ns, listen, main_loop
 from .diagnostics import OK, WARN, Diagnostics
 from .parameters import declare_config
 from .raw_topics import describe, kind_needs, offer_needs, request_profile
+from .receipts import Receipts
 
 
 class _Topic:
@@ -72,6 +79,9 @@ class FoxgloveBridgeNode(Node):
         self.create_timer(self.settings.discovery_period, self.discover, clock=steady)
         self.create_timer(self.settings.time_period, self.tick, clock=steady)
         self.diagnostics = Diagnostics(self, self.status, clock=steady)
+        self.receipts = Receipts(self, self._reads)
+        self._odom_sub = listen(self, 'odom', lambda raw: self.receipts.received(
+            header_stamp_ns(raw)), raw=True)
         self.discover()
         self.server.start()     # after the known topics: see LiveServer.start
         logger = self.get_logger()
@@ -83,6 +93,11 @@ class FoxgloveBridgeNode(Node):
                               'a non-loopback address')
                            + ' listens: any machine that reaches it can read every topic')
         self.diagnostics.start()
+
+    def _reads(self):
+        return [(self.resolve_topic_name('odom'), self._odom_sub)] + [
+            (name, t.subscription) for name, t in self._topics.items()
+            if t.subscription is not None]
 
     def _in_scope(self, name):
         namespace = self.get_namespace().rstrip('/')

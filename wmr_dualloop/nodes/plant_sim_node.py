@@ -36,10 +36,17 @@ T with the newest torques. Its motor drive (:mod:`..core.drive`) behaves like a 
 the newest torques are ``drive.torque_timeout`` older than the simulated time it brakes the
 wheels to rest and holds them (warned once per episode); a velocity robot is commanded to rest
 ``velocity_robot.command_timeout`` after its newest command, as diff_drive_controller is.
-Either mode starts once ``wait_for_subscribers`` subscriptions on ``odom`` and
-``wait_for_drivers`` publishers of what drives the robot exist (at most ``start_timeout``,
-then it starts anyway and says so), so a graph started in any order starts at t = 0 with
-everyone present, and stops at ``duration`` (0: never).
+Either mode starts once ``wait_for_subscribers`` subscriptions on ``odom``,
+``wait_for_drivers`` publishers of what drives the robot and ``wait_for_observers`` ready
+observers (their receipts on ``received``, :mod:`.receipts`) exist (at most
+``start_timeout``, then it starts anyway and says so), so a graph started in any order starts
+at t = 0 with everyone present, and stops at ``duration`` (0: never). In lockstep, torques
+that would take the run more than ``observer_lag`` odometry samples past the newest stamp an
+observer has acknowledged are held until it catches up: the run goes at the pace of the
+slowest observer as of the slowest controller, and no reliable writer's history (100 samples)
+is overwritten before an observer has taken it. An observer silent for ``observer_timeout``
+is warned about and no longer waited for until it has caught up. ``realtime_priority`` runs
+the process at real-time priority (:mod:`.scheduling`).
 
 Health on ``/diagnostics`` (1 Hz wall clock, the clock of its other timers): braking, late
 torques, latency.
@@ -67,6 +74,7 @@ from . import (MessageFilter, advertise, finite, listen, main_loop, set_stamp, s
                yaw_to_quaternion)
 from .diagnostics import ERROR, OK, WARN, Diagnostics
 from .parameters import ParameterSet
+from .scheduling import use_realtime_priority
 
 START_POLL = 0.05     # wall s between looks at the graph before the start
 CATCH_UP_LIMIT = 50   # realtime: periods a late tick may integrate before it skips them
@@ -136,11 +144,16 @@ class PlantSimNode(Node):
         self._resent = -math.inf     # lockstep: wall time of the last repeated odometry
         self._ready_polls = 0
         self._wait_started = time.monotonic()
+        self._receipts = {}          # observer name -> newest odometry stamp it acknowledged
+        self._ignored = set()        # observers not waited for (silent for observer_timeout)
+        self._held = None            # lockstep: torques (ns, inputs, arrived) held for them
+        self._held_since = math.nan
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         if self.velocity_robot:
             self._driver_sub = listen(self, 'cmd_vel', self._on_command)
         else:
             self._driver_sub = listen(self, 'wheel_torques', self._on_torques)
+        self._receipt_sub = listen(self, 'received', self._on_receipt)
         self._start_timer = self.create_timer(START_POLL, self._maybe_start, clock=self._steady)
         self._tick_timer = None
         self._stall_timer = None
@@ -150,13 +163,15 @@ class PlantSimNode(Node):
             + ('' if self.lockstep else f', realtime factor {self.settings.realtime_factor:g}')
             + (f', duration {duration:g} s' if self.steps is not None else '')
             + f', stamps {self.settings.stamps}')
+        use_realtime_priority(self.settings.realtime_priority, self.get_logger())
         self.diagnostics.start()
 
     # -- start ----------------------------------------------------------------------------
     def _maybe_start(self):
         settings = self.settings
         present = self._odom_pub.get_subscription_count() >= settings.wait_for_subscribers \
-            and self._driver_sub.get_publisher_count() >= settings.wait_for_drivers
+            and self._driver_sub.get_publisher_count() >= settings.wait_for_drivers \
+            and len(self._receipts) >= settings.wait_for_observers
         waited = time.monotonic() - self._wait_started
         overdue = settings.start_timeout > 0 and waited > settings.start_timeout
         if not present and not overdue:
@@ -169,7 +184,8 @@ class PlantSimNode(Node):
             self.get_logger().warning(
                 f'starting without everyone after {waited:.0f} s (start_timeout): '
                 f'{self._odom_pub.get_subscription_count()} odom subscriber(s), '
-                f'{self._driver_sub.get_publisher_count()} driver(s)')
+                f'{self._driver_sub.get_publisher_count()} driver(s), '
+                f'{len(self._receipts)} ready observer(s)')
         self._start_timer.cancel()
         self.plant.reset(self.state0)
         self.odometry.reset()
@@ -288,9 +304,48 @@ class PlantSimNode(Node):
             self._publish_status(ns, arrived, False)
             self._finish()
             return
+        if self._behind():
+            self._held, self._held_since = (ns, inputs, arrived), time.monotonic()
+            return
+        self._step(ns, inputs, arrived)
+
+    def _step(self, ns, inputs, arrived):
         self._advance(inputs)
         self._publish_status(ns, arrived, True)
         self._run_velocity_robot()
+
+    # -- observers --------------------------------------------------------------------------
+    def _behind(self, ignored=False):
+        """Lockstep: the observers (waited for, or with ``ignored`` the others) more than
+        ``observer_lag`` samples behind the odometry the plant would publish next."""
+        needed = self._stamp(self.step_index + 1 - self.settings.observer_lag)
+        return [name for name, ns in self._receipts.items()
+                if ns < needed and (name in self._ignored) == ignored]
+
+    def _on_receipt(self, msg):
+        name, ns = msg.frame_id, stamp_ns(msg.stamp)
+        self._receipts[name] = max(ns, self._receipts.get(name, ns))
+        if self.step_index is None or self.done:
+            return
+        if name in self._ignored and name not in self._behind(ignored=True):
+            self._ignored.discard(name)
+            self.get_logger().info(f'observer {name} has caught up: waited for again')
+        if self._held is not None and not self._behind():
+            held, self._held = self._held, None
+            self._step(*held)
+
+    def _release_held(self):
+        """Lockstep: go on without the observers silent for ``observer_timeout``."""
+        if time.monotonic() - self._held_since <= self.settings.observer_timeout:
+            return
+        for name in self._behind():
+            self.get_logger().warning(
+                f'observer {name}: no receipt past t = '
+                f'{(self._receipts[name] - self._epoch_ns) / 1e9:g} s for '
+                f'{self.settings.observer_timeout:g} s: going on without waiting for it')
+            self._ignored.add(name)
+        held, self._held = self._held, None
+        self._step(*held)
 
     def _run_velocity_robot(self):
         """Lockstep, velocity robot: the command holds between outer instants, so publish and
@@ -304,6 +359,9 @@ class PlantSimNode(Node):
 
     def _check_stall(self):
         if self.done or self.step_index is None:
+            return
+        if self._held is not None:    # the torques came: the observers are awaited
+            self._release_held()
             return
         now = time.perf_counter()
         ns = self._stamp(self.step_index)

@@ -24,7 +24,14 @@ are seen the request follows rosbag2's ``adapt_request_to_offers`` (:mod:`.raw_t
 reliable (transient-local) only when every publisher offers it; the subscription is recreated
 when a publisher that needs another request appears. The channel is written at the first
 message with the publishers' offered QoS profiles. SIGINT, SIGTERM and the end of
-``duration`` finish the file (summary, index and end magic).
+``duration`` finish the file (summary, index and end magic), with the account of every
+stamped topic (samples, first and last stamp, the gaps against its period:
+:mod:`wmr_dualloop.recording.samples`) in the metadata record ``wmr_dualloop_samples``.
+
+The node is an observer of the graph (:mod:`.receipts`): once it has matched every recorded
+topic's publishers it sends receipts of the odometry it has taken on ``received``, so a
+lockstep plant with ``wait_for_observers`` starts only when it is ready and never outpaces
+it.
 
 :class:`TopicRecorder` is the same recorder for another node, e.g. the launcher's observer,
 which feeds it the messages it already receives.
@@ -46,9 +53,11 @@ from rclpy.signals import SignalHandlerOptions
 
 from ..core.errors import WmrError
 from ..recording import GRAPH_TOPICS
+from ..recording.samples import SAMPLES_METADATA, STAMPED_TYPES, SampleLog, to_metadata
 from ..recording.writer import Recorder, RecordingError
-from . import make_executor
+from . import header_stamp_ns, make_executor
 from ..interfaces import message_class
+from .receipts import Receipts
 from .raw_topics import describe, kind_needs, offer_needs, request_profile
 
 DISCOVERY_PERIOD = 0.1   # s of wall time between looks at the graph for missing topics
@@ -63,6 +72,7 @@ class _Topic:
         self.request = None       # (reliable, transient_local) of the subscription
         self.offers = []          # offered QoS profiles of the publishers seen
         self.type_hash = None
+        self.stamped = False      # its messages start with a stamp (accounted for)
 
 
 def run_metadata(node, config=None, entries=(), topics=()):
@@ -98,16 +108,22 @@ class TopicRecorder:
 
     Topics in ``topics`` (default: every graph topic) are subscribed raw by this object on
     ``node``; topics in ``fed`` are ones the node already receives raw, whose callbacks pass
-    the bytes to :meth:`write` (the launcher's observer: no second subscription). Names are
+    the bytes to :meth:`write` (the launcher's observer: no second subscription). The stamps
+    of the stamped topics go to :attr:`samples` (a
+    :class:`~wmr_dualloop.recording.samples.SampleLog`), accounted for in the file at
+    :meth:`close`. Names are
     relative to the node's namespace or absolute. Callbacks take the message only (rclpy's
     EventsExecutor fails on ``(msg, info)`` callbacks of late subscriptions), so a message's
     MCAP publish time is its log time, as the MCAP spec asks when the send time is unknown.
     """
 
     def __init__(self, node, output, topics=None, *, fed=(), flush_period=0.5, depth=1000,
-                 metadata=None, discovery_timer=True):
+                 metadata=None, discovery_timer=True, receipts=None):
         self.node = node
         self._depth = int(depth)
+        self.samples = SampleLog()
+        self.receipts = receipts       # a Receipts told of each odometry written
+        self._odom = node.resolve_topic_name('odom')
         self.recorder = Recorder(output, flush_period=flush_period, metadata=metadata,
                                  flush_thread=True)
         self._known = {node.resolve_topic_name(name): spec
@@ -130,6 +146,11 @@ class TopicRecorder:
     def topics(self):
         """The absolute names of the recorded topics."""
         return sorted(self._topics)
+
+    def subscriptions(self):
+        """``(absolute topic, subscription)`` of the topics this object subscribes."""
+        return [(t.name, t.subscription) for t in self._topics.values()
+                if t.subscription is not None]
 
     def pending_topics(self):
         """Return the topics whose type is still unknown (not subscribed, or not writable)."""
@@ -207,16 +228,29 @@ class TopicRecorder:
             type_hash = topic.type_hash if (topic.type_hash or '').startswith('RIHS01_') \
                 else None
             recorder.add_topic(name, topic.type_name, topic.offers, type_hash)
+            topic = self._topics[name]
+            topic.stamped = topic.type_name in STAMPED_TYPES and name != '/diagnostics'
         recorder.write(name, data, log_time)
+        if self._topics[name].stamped:
+            stamp = header_stamp_ns(data)
+            self.samples.add(name, stamp)
+            if name == self._odom and self.receipts is not None:
+                self.receipts.received(stamp)
 
-    def close(self):
-        """Finish the MCAP file (idempotent; also after the node was destroyed)."""
+    def close(self, start_ns=None, end_ns=None, expected=()):
+        """Write the account of the samples (``start_ns``, ``end_ns``: the stamps the
+        ``expected`` topics were published from and to, when known) and finish the MCAP file
+        (idempotent; also after the node was destroyed); the account."""
+        summary = self.samples.summary(start_ns, end_ns, expected)
+        if not self.recorder.closed:
+            self.recorder.add_metadata(SAMPLES_METADATA, to_metadata(summary))
         self.recorder.close()
         if self._discovery is not None:
             try:
                 self._discovery.cancel()
             except InvalidHandle:     # the node, and with it the timer, is already gone
                 pass
+        return summary
 
 
 class RecorderNode(Node):
@@ -263,7 +297,8 @@ class RecorderNode(Node):
         self.done = False
         self.topic_recorder = TopicRecorder(
             self, output, topics, flush_period=flush_period, depth=depth, metadata=record,
-            discovery_timer=discovery_timer)
+            discovery_timer=discovery_timer,
+            receipts=Receipts(self, lambda: self.topic_recorder.subscriptions()))
         self.recorder = self.topic_recorder.recorder
         if duration > 0.0:
             self._stopper = self.create_timer(duration, self._stop)

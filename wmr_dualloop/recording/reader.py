@@ -16,6 +16,7 @@ from mcap.reader import make_reader
 
 from ..core.errors import WmrError
 from ..interfaces import message_class
+from .samples import SAMPLES_METADATA, STAMPED_TYPES, SampleLog, from_metadata
 from .writer import PROFILE, WMR_METADATA
 
 MCAP_MAGIC = b'\x89MCAP0\r\n'
@@ -35,6 +36,7 @@ class Recording:
     counts: dict                  # absolute topic -> messages
     metadata: dict                # the wmr_dualloop metadata record ({} if absent)
     library: str
+    samples: dict = None          # the recorder's account of the samples (None if absent)
 
     def absolute(self, name):
         """Return the absolute topic of a relative graph name (``/clock`` stays)."""
@@ -84,11 +86,13 @@ def open_recording(path, namespace=None):
             reader = make_reader(stream)
             header = reader.get_header()
             summary = reader.get_summary()
-            metadata = {}
+            metadata, samples = {}, None
             if summary is not None:
                 for record in reader.iter_metadata():
                     if record.name == WMR_METADATA:
                         metadata = dict(record.metadata)
+                    elif record.name == SAMPLES_METADATA:
+                        samples = from_metadata(record.metadata)
     except (McapError, EOFError, ValueError, OSError) as exc:
         raise RecordingReadError(f'{path}: damaged MCAP file ({type(exc).__name__}: {exc}); '
                                  f'try: wmr-analyze --recover {path} FIXED.mcap') from None
@@ -111,7 +115,7 @@ def open_recording(path, namespace=None):
         namespace = odoms[0][:-len('/odom')] if len(odoms) == 1 else ''
     namespace = '/' + namespace.strip('/') if namespace.strip('/') else ''
     return Recording(path=path, namespace=namespace, topics=topics, counts=counts,
-                     metadata=metadata, library=header.library)
+                     metadata=metadata, library=header.library, samples=samples)
 
 
 def _rclpy_decoder(summary, path):
@@ -170,3 +174,23 @@ def iter_messages(recording, names, decoder='rosbags'):
     except (McapError, EOFError, OSError) as exc:
         raise RecordingReadError(f'{path}: damaged MCAP file ({type(exc).__name__}: {exc}); '
                                  f'try: wmr-analyze --recover {path} FIXED.mcap') from None
+
+
+def recorded_samples(recording):
+    """The account of the samples of a recording (:mod:`.samples`): the recorder's, or, for a
+    file without one (another recorder, a recovered file), counted from the stamps in it."""
+    if recording.samples is not None:
+        return recording.samples
+    from ..nodes import header_stamp_ns
+    log = SampleLog()
+    try:
+        with open(recording.path, 'rb') as stream:
+            reader = make_reader(stream)
+            for found, channel, message in reader.iter_messages(log_time_order=False):
+                if found is not None and found.name in STAMPED_TYPES \
+                        and channel.topic != '/diagnostics':
+                    log.add(channel.topic, header_stamp_ns(message.data))
+    except (McapError, EOFError, OSError) as exc:
+        raise RecordingReadError(f'{recording.path}: damaged MCAP file ({type(exc).__name__}: '
+                                 f'{exc})') from None
+    return log.summary()

@@ -13,7 +13,9 @@ supplies or overrides it. Exit code 2 and one line on stderr for a file that is 
 unfinished, or lacks a topic. Odometry stamps that some topic does not answer in the middle of
 a run (a node that was down and restarted) are left out with a note on stderr, as are
 malformed messages (counted). The nodes' ``/diagnostics`` follow the metrics as a timeline of
-level changes (and under ``diagnostics`` in the JSON).
+level changes (and under ``diagnostics`` in the JSON), then, per stamped topic, the samples,
+the first and last stamp, the period and the samples missed in gaps: the recorder's account
+(``samples`` in the JSON), or one counted from the file's stamps when it has none.
 """
 
 import argparse
@@ -24,6 +26,7 @@ from ..analysis.diagnostics import format_rows
 from ..analysis.recorded import analyse as analyse_recording
 from ..core.errors import WmrError
 from ..recording.reader import RecordingReadError
+from ..recording.samples import format_samples
 from .report import format_metrics, write_json
 
 PROG = 'wmr-analyze'
@@ -107,13 +110,16 @@ def main(argv=None):
     if len(runs) == 1:
         print(format_metrics(runs[0].metrics))
         print(format_rows(runs[0].health))
-        payload = dict(runs[0].metrics, diagnostics=runs[0].health)
+        print(format_samples(runs[0].samples))
+        payload = dict(runs[0].metrics, diagnostics=runs[0].health, samples=runs[0].samples)
     else:
         columns = {r.label: r.metrics for r in runs}
         print(format_metrics(None, columns))
         for run in runs:
             print(format_rows(run.health, f'{run.label} diagnostics'))
-        payload = {r.label: dict(r.metrics, diagnostics=r.health) for r in runs}
+            print(f'{run.label} samples:\n{format_samples(run.samples)}')
+        payload = {r.label: dict(r.metrics, diagnostics=r.health, samples=r.samples)
+                   for r in runs}
     if args.json:
         write_json(args.json, payload)
     if args.out:

@@ -26,6 +26,8 @@ class RunSettings:
     plan_wait: float = 0.0
     realtime_factor: float = 1.0
     clock: str = 'sim'          # 'system': the nodes on the system clock, the plant as a driver
+    foxglove: tuple = None      # (host, port) of a Foxglove bridge, or None
+    realtime_priority: int = 0  # SCHED_FIFO priority of the inner loop's processes; 0: none
 
 
 def graph_nodes(config):
@@ -39,14 +41,19 @@ def graph_nodes(config):
 def node_overrides(settings, config, overrides, nodes):
     """The launcher's parameters for each node, as a parameter file's sections.
 
-    ``settings``: the run's ``mode``, ``duration``, ``plan_wait``, ``realtime_factor`` and
-    ``clock`` (:class:`RunSettings`, or the launcher's parsed options). They go in a second
-    ``--params-file``; each node's section holds every parameter the options set that the
-    node declares (shared ones included), so nothing depends on how rcl orders a file's
-    ``/**`` section against the first file's node sections.
+    ``settings``: the run's ``mode``, ``duration``, ``plan_wait``, ``realtime_factor``,
+    ``clock``, ``foxglove`` and ``realtime_priority`` (:class:`RunSettings`, or the launcher's
+    parsed options). The plant waits for the launcher's observer and the bridge, if any, as
+    observers (their receipts), and for their ``odom`` subscriptions beside the nodes'. They go
+    in a second ``--params-file``; each node's section holds every parameter the options set
+    that the node declares (shared ones included), so nothing depends on how rcl orders a
+    file's ``/**`` section against the first file's node sections.
     """
     velocity = config.scenario.robot == 'velocity'
-    subscribers = 1 + sum(n in nodes for n in ('lmpc', 'force_controller', 'link'))
+    observers = 1 + (settings.foxglove is not None)
+    subscribers = observers + sum(n in nodes for n in ('lmpc', 'force_controller', 'link'))
+    priority = {'realtime_priority': settings.realtime_priority} \
+        if settings.realtime_priority else {}
     duration = float(settings.duration)
     sim_time = settings.clock == 'sim'
     own = {
@@ -57,10 +64,12 @@ def node_overrides(settings, config, overrides, nodes):
                     if sim_time and config.trajectory.start == 'first_odometry' else {})},
         'force_controller': {'mode': settings.mode, 'use_sim_time': sim_time,
                              'plan_wait': float(settings.plan_wait),
-                             **({'lockstep_sync': 'every'} if 'link' in nodes else {})},
+                             **({'lockstep_sync': 'every'} if 'link' in nodes else {}),
+                             **priority},
         'link': {'mode': settings.mode, 'use_sim_time': sim_time},
         'plant_sim': {'mode': settings.mode, 'duration': duration,
                       'wait_for_subscribers': subscribers, 'wait_for_drivers': 1,
+                      'wait_for_observers': observers, **priority,
                       'realtime_factor': float(settings.realtime_factor),
                       **({} if sim_time else {'stamps': 'system', 'publish_clock': False})},
     }

@@ -5,7 +5,7 @@
                [--json FILE] [--record FILE.mcap] [--exit-on-death]
                [--restart [--restart-delay 0.5] [--max-restarts 3]]
                [--namespace NS] [--realtime-factor X] [--plan-wait SECONDS]
-               [--clock sim|system]
+               [--clock sim|system] [--realtime-priority N]
                [--trajectory NAME | --trajectory-file CSV] [--origin X Y YAW]
                [--anchor origin|start_pose] [--trajectory-start first_odometry|on_request]
                [--start-pose X Y YAW]
@@ -44,11 +44,19 @@ odometry's stamp; the metrics are in trajectory time all the same. The default `
 every node on the plant's ``/clock``.
 
 ``--foxglove [HOST:]PORT`` also starts ``foxglove_node`` (node ``foxglove_bridge``, with the
-same ``--ros-args`` and ``use_sim_time``, at nice 10) once the observer has the first odometry
-(a viewer's subscription through the bridge must not stand in for the observer's among the
-plant's awaited subscribers), serving the graph to Foxglove at ``ws://HOST:PORT`` (default
-``127.0.0.1:8765``; docs/foxglove.md); like any node, its death counts, and it is not
-restarted.
+same ``--ros-args`` and ``use_sim_time``, at nice 10) with the other nodes, serving the graph
+to Foxglove at ``ws://HOST:PORT`` (default ``127.0.0.1:8765``; docs/foxglove.md); like any
+node, its death counts, and it is not restarted.
+
+The observer and the bridge are the plant's observers (``wait_for_observers``): t = 0 waits
+until each has matched every topic it reads, and a lockstep run never leads the slower by more
+than ``observer_lag`` odometry samples (:mod:`wmr_dualloop.nodes.receipts`). At the end the
+launcher prints, per stamped topic, the samples received, the first and last stamp, the
+period and the samples missed in gaps (:mod:`wmr_dualloop.recording.samples`; the inner-loop
+topics also against t = 0 and the end); with ``--record`` the recording holds that account,
+and the exit status is 3 when it missed a sample of the inner-loop topics. ``--realtime-priority
+N`` runs ``force_controller`` and ``plant_sim`` at ``SCHED_FIFO`` priority N where permitted
+(their ``realtime_priority``).
 """
 
 import argparse
@@ -94,6 +102,10 @@ def parse_args(argv):
     parser.add_argument('--plan-wait', type=float, default=0.0, metavar='SECONDS',
                         help='realtime mode: the force controller holds its answer at an '
                              'outer instant up to this long for that instant\'s plan')
+    parser.add_argument('--realtime-priority', type=int, default=0, metavar='N',
+                        help='run force_controller and plant_sim at SCHED_FIFO priority N '
+                             '(1-99) where the system permits it (they say so when refused); '
+                             '0: normal priority')
     parser.add_argument('--clock', choices=('sim', 'system'), default='sim',
                         help="the nodes' clock: the plant's /clock (default), or the system "
                              "clock with the plant stamping like a real robot's driver "
@@ -116,6 +128,8 @@ def parse_args(argv):
     if args.clock == 'system' and (args.mode != 'realtime' or args.realtime_factor != 1.0):
         parser.error('--clock system runs in realtime at realtime factor 1 (the system clock '
                      'does not wait for the graph)')
+    if not 0 <= args.realtime_priority <= 99:
+        parser.error('--realtime-priority must be in [0, 99]')
     if args.restart_delay < 0:
         parser.error('--restart-delay must not be negative')
     if args.max_restarts < 0:
@@ -127,7 +141,7 @@ def parse_args(argv):
 
 def main(argv=None):
     """Run the launcher; returns the exit status (0 ok, 1 a node died or no metrics, 2 bad
-    configuration, 130 interrupted)."""
+    configuration, 3 the recording missed samples, 130 interrupted)."""
     args = parse_args(sys.argv[1:] if argv is None else argv)
     try:
         run = GraphRun(args)

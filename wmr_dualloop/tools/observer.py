@@ -9,6 +9,10 @@ them and every other graph topic to an MCAP file through the recorder's
 :meth:`GraphObserver.builder` decodes what it kept into a
 :class:`~wmr_dualloop.analysis.trace.TraceBuilder`.
 
+It is an observer of the graph (:mod:`wmr_dualloop.nodes.receipts`): once it has matched
+every topic it reads it sends receipts of the odometry it has taken, for which the plant
+(``wait_for_observers``) waits before t = 0 and, in lockstep, all along the run.
+
 A malformed message (too short for its header, a status array without data) is counted in
 ``malformed`` and left out, as the nodes drop theirs; the spin thread's own failure (a bug) is
 kept in :attr:`ObserverThread.failure` for the launcher to report, never swallowed.
@@ -36,6 +40,7 @@ def make_observer(context, namespace=None, record=None, config_path=None, metada
     from rclpy.serialization import deserialize_message
 
     from ..nodes import header_stamp_ns, qos
+    from ..nodes.receipts import Receipts
 
     class GraphObserver(Node):
         """Raw subscriptions on the graph's topics; the messages are decoded at the end."""
@@ -61,6 +66,11 @@ def make_observer(context, namespace=None, record=None, config_path=None, metada
                 self.tap = TopicRecorder(
                     self, record, [t for t in GRAPH_TOPICS if t not in self.types],
                     fed=list(self.types), metadata=run_metadata(self, config_path, metadata))
+            self.receipts = Receipts(self, self._reads)
+
+        def _reads(self):
+            own = [(self.resolve_topic_name(t), s) for t, s in self.subscriptions_by_topic.items()]
+            return own + (self.tap.subscriptions() if self.tap else [])
 
         def _drop(self, topic):
             self.malformed[topic] = self.malformed.get(topic, 0) + 1
@@ -89,9 +99,21 @@ def make_observer(context, namespace=None, record=None, config_path=None, metada
                 else:
                     if stamp > self.newest.get(topic, -1):
                         self.newest[topic] = stamp
-                    if topic == 'odom' and math.isnan(self.first_wall):
-                        self.first_wall = now
+                    if topic == 'odom':
+                        self.receipts.received(stamp)
+                        if math.isnan(self.first_wall):
+                            self.first_wall = now
             return on_message
+
+        def samples(self):
+            """The :class:`~wmr_dualloop.recording.samples.SampleLog` of the stamped topics
+            received (absolute names)."""
+            from ..recording.samples import SampleLog
+            log = SampleLog()
+            for topic, raw in list(self.received):
+                if topic not in STATUS_TOPICS and topic != '/diagnostics':
+                    log.add(self.resolve_topic_name(topic), header_stamp_ns(raw))
+            return log
 
         def publishers(self, topic):
             """Number of publishers matched with the subscription on ``topic``."""

@@ -27,11 +27,12 @@ import yaml
 
 from ..core.config import load_experiment_config
 from ..core.errors import ConfigError, WmrError
-from ..core.grid import OuterGrid
+from ..core.grid import OuterGrid, seconds_to_ns
 from ..core.metrics import compute_metrics
 from ..interfaces import FORCE_TOPICS, INNER_TOPICS
 from .graph import BRIDGE_NICENESS, RESTARTABLE, graph_nodes, node_command, node_overrides
 from .options import option_overrides
+from ..recording.samples import format_samples, missed
 from .report import format_metrics, timing_figures, write_json
 
 STOP_GRACE = (5.0, 3.0, 5.0)   # s after SIGINT, after SIGTERM, after SIGKILL
@@ -40,6 +41,7 @@ STALL_TIMEOUT = 30.0        # s without progress after which a lockstep run is a
 STALL_AFTER_DEATH = 3.0     # the same (in either mode) once a node has died for good
 SETTLE = 0.3                # s between the end of a run and stopping the nodes
 FINAL_WAIT = 5.0            # s for the last answers once the plant has finished
+INCOMPLETE = 3              # exit status of a run whose recording missed samples
 
 
 def log(text):
@@ -219,7 +221,8 @@ class GraphRun:
         self.interrupted = True
 
     def run(self):
-        """Run the graph; the exit status (0, 1 a node died or no metrics, 130 stopped)."""
+        """Run the graph; the exit status (0, 1 a node died or no metrics, 3 the recording
+        missed samples, 130 stopped)."""
         import rclpy
         from rclpy.context import Context
         from rclpy.signals import SignalHandlerOptions
@@ -255,13 +258,34 @@ class GraphRun:
             for number, handler in previous.items():
                 signal.signal(number, handler)
         try:
-            if observer.tap:
-                observer.tap.close()
-                log(f'recorded {self.args.record}')
+            summary, expected = self._samples(observer, finished=status == 0)
             reported = self._report(observer) if self.thread.failure is None else 1
+            sys.stdout.write(format_samples(summary) + '\n')
+            sys.stdout.flush()
         finally:
             observer.destroy_node()
+        lost = missed(summary, expected)
+        if lost and self.args.record:
+            log(f'the recording is incomplete: {lost} sample(s) of the inner-loop topics missed '
+                '(per topic above)')
+            reported = reported or INCOMPLETE
         return status or reported
+
+    def _samples(self, observer, finished):
+        """Finish the recording, if any; the account of the samples received and the
+        inner-loop topics (``expected`` from the stamp of t = 0 and, when the run got there, to
+        its end, on the plant's simulated stamps)."""
+        expected = [observer.resolve_topic_name(t) for t in self.answers + ['ground_truth']]
+        start = end = None
+        if self.args.clock == 'sim':
+            start = 0
+            steps = round(self.args.duration / self.period)
+            end = seconds_to_ns(steps * self.period) if finished else None
+        if observer.tap:
+            summary = observer.tap.close(start, end, expected)
+            log(f'recorded {self.args.record}')
+            return summary, expected
+        return observer.samples().summary(start, end, expected), expected
 
     def _command(self, name, extra=(), prefix=()):
         return node_command(name, self.nodes, self.config, self.config_path,
@@ -290,6 +314,12 @@ class GraphRun:
         args, supervisor = self.args, self.supervisor
         for name in self.nodes[:-1]:
             supervisor.start(name, self._command(name))
+        if args.foxglove:
+            host, port = args.foxglove
+            supervisor.start('foxglove_bridge', self._command('foxglove_bridge', (
+                '-p', f'host:={host}', '-p', f'port:={port}',
+                '-p', f'use_sim_time:={str(args.clock == "sim").lower()}'),
+                prefix=('nice', '-n', str(BRIDGE_NICENESS))))
         present = ('reference', 'lmpc_status') + tuple(t for t in FORCE_TOPICS
                                                        if t in self.answers)
         if not self._wait(lambda: all(observer.publishers(t) > 0 for t in present),
@@ -304,19 +334,11 @@ class GraphRun:
         deadline = None if args.mode == 'lockstep' else \
             started + args.duration / args.realtime_factor + START_TIMEOUT
         progress, progress_at, finished_at = None, time.monotonic(), None
-        bridge = args.foxglove
         while True:
             time.sleep(0.02)
             now = time.monotonic()
             if self.interrupted:
                 return 130
-            if bridge and not math.isnan(observer.first_wall):
-                host, port = bridge
-                supervisor.start('foxglove_bridge', self._command('foxglove_bridge', (
-                    '-p', f'host:={host}', '-p', f'port:={port}',
-                    '-p', f'use_sim_time:={str(args.clock == "sim").lower()}'),
-                    prefix=('nice', '-n', str(BRIDGE_NICENESS))))
-                bridge = None
             if self._failed():
                 return 1
             stamp = observer.plant_stamp
@@ -360,6 +382,8 @@ class GraphRun:
         metrics['realtime_factor'] = float(trace.time[-1] / wall) if wall > 0 else math.nan
         if builder.dropped:
             log(f'{builder.dropped} inner-loop rows incomplete (dropped)')
+        for topic, count in builder.interpolated.items():
+            log(f'{topic}: {count} missed sample(s) interpolated in the metrics')
         for topic, count in builder.malformed.items():
             log(f'{topic}: {count} malformed message(s) dropped')
         odom_end = builder.last_stamp('odom')
