@@ -49,7 +49,7 @@ is warned about and no longer waited for until it has caught up. ``realtime_prio
 the process at real-time priority (:mod:`.scheduling`).
 
 Health on ``/diagnostics`` (1 Hz wall clock, the clock of its other timers): braking, late
-torques, latency.
+torques, latency, the observers and how often a lockstep run waited for them.
 """
 
 import math
@@ -148,6 +148,7 @@ class PlantSimNode(Node):
         self._ignored = set()        # observers not waited for (silent for observer_timeout)
         self._held = None            # lockstep: torques (ns, inputs, arrived) held for them
         self._held_since = math.nan
+        self.holds = 0               # lockstep: times the run waited for an observer
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         if self.velocity_robot:
             self._driver_sub = listen(self, 'cmd_vel', self._on_command)
@@ -306,6 +307,7 @@ class PlantSimNode(Node):
             return
         if self._behind():
             self._held, self._held_since = (ns, inputs, arrived), time.monotonic()
+            self.holds += 1
             return
         self._step(ns, inputs, arrived)
 
@@ -427,7 +429,9 @@ class PlantSimNode(Node):
                   'braking': self.drive.braking, 'late_answers': late,
                   'latency_p99_ms': float(np.percentile(latencies, 99)) * 1e3
                   if latencies else math.nan,
-                  'dropped': sum(self.filter.dropped.values())}
+                  'dropped': sum(self.filter.dropped.values()),
+                  'observers': len(self._receipts), 'observer_holds': self.holds,
+                  'observers_not_waited_for': len(self._ignored)}
         if self.step_index is None:
             return WARN, 'waiting for the graph before t = 0', values
         if self.done:
