@@ -7,7 +7,7 @@ STAMP := $(VENV)/.installed
 # No DDS traffic leaves this machine; tests pick their own ROS_DOMAIN_ID on top of this.
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 
-.PHONY: demo test test-core bench faults lint docs clean
+.PHONY: demo test test-core bench bench-torque-gaps faults lint docs clean
 
 $(STAMP): setup.py setup.cfg constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -38,6 +38,12 @@ bench: $(STAMP)
 		--reference $(SPEED_REFERENCE)
 	$(BIN)/wmr-campaign-bench --config config/paper.yaml --json results/campaign_bench.json \
 		--reference $(SPEED_REFERENCE)
+
+# The torque stream's worst gap in realtime beside two CPU-bound processes, with and without
+# real-time priority for the inner loop (docs/benchmarks.md): two 5-minute runs, not in bench.
+bench-torque-gaps: $(STAMP)
+	$(BIN)/wmr-torque-gap-bench --config config/paper.yaml --duration 300 \
+		--json results/torque_gaps.json
 
 # The fault study of docs/faults.md: each fault through the real graph, recorded and measured.
 faults: $(STAMP)

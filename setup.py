@@ -68,6 +68,7 @@ setup(
             'wmr-campaign-bench = wmr_dualloop.tools.campaign_bench:main',
             'wmr-foxglove-bench = wmr_dualloop.tools.foxglove_bench:main',
             'wmr-baselines = wmr_dualloop.tools.baselines:main',
+            'wmr-torque-gap-bench = wmr_dualloop.tools.torque_gap_bench:main',
         ] + [f'{name} = wmr_dualloop.nodes.{name}:main' for name in NODE_EXECUTABLES],
     },
 )

@@ -18,7 +18,7 @@ from wmr_dualloop.core.metrics import compute_metrics
 from wmr_dualloop.core.simulation import run_experiment
 from wmr_dualloop.analysis.faults import read_run
 from wmr_dualloop.analysis.recorded import analyse, recorded_config
-from wmr_dualloop.recording.reader import open_recording
+from wmr_dualloop.recording.reader import open_recording, recorded_samples
 from wmr_dualloop.tools.graph import node_overrides
 from wmr_dualloop.tools.launch import main, parse_args
 from wmr_dualloop.tools.supervisor import GraphRun, stop_children
@@ -202,7 +202,10 @@ def test_restart_brings_a_killed_lmpc_back_and_tracking_resumes(tmp_path, ros_en
     pids = run.kill_when_running('lmpc', after=3.0)
     code = run.finish(timeout=60)
     err = run.stderr
-    assert code == 0, err
+    # Every death was restarted, but the recording lacks the reference while no LMPC ran.
+    assert code == 3, err
+    reference = recorded_samples(open_recording(str(record)))['/reference']
+    assert reference['missed'] > 100 and reference['gaps'][0][0] > 2.0, reference
     restarted = RESTARTED.findall(err)
     assert [(name, count) for name, _, count in restarted] == [('lmpc', '1')], err
     metrics = json.loads(path.read_text())
@@ -224,7 +227,10 @@ def test_a_lockstep_run_carries_on_after_an_lmpc_restart(tmp_path, ros_env):
     pids = run.kill_when_running('lmpc', after=1.0)
     code = run.finish(timeout=90)
     err = run.stderr
-    assert code == 0, err
+    # 3 when the dead LMPC had not yet answered every odometry with its reference (it may lag
+    # an outer period in lockstep): those are missing from the recording, and it says so.
+    missed = recorded_samples(open_recording(str(record)))['/reference']['missed']
+    assert code == (3 if missed else 0), err
     assert json.loads(path.read_text())['restarts'] == {'lmpc': 1}
     # The plant waited for the outer step the dead LMPC did not finish (sending its odometry
     # again every stall_timeout); the new LMPC decided on the first odometry it got.

@@ -10,7 +10,7 @@ import time
 
 import pytest
 
-from conftest import CONFIG
+from conftest import CONFIG, unique_domain_id
 from recording_support import trace_messages
 from test_launch import Launcher
 from wmr_dualloop.analysis.trace import TraceBuilder, TraceError
@@ -158,28 +158,38 @@ def test_a_lockstep_run_waits_for_an_observer_descheduled_for_two_seconds(tmp_pa
 
 
 @pytest.fixture
-def load(ros_env):
-    """Two CPU-bound processes and a user's echo of desired_plan, stopped in teardown."""
-    burners = [subprocess.Popen([sys.executable, '-c', 'while True: pass'])
-               for _ in range(2)]
-    echo = subprocess.Popen([sys.executable, '-c', ECHO], env=ros_env,
-                            stdout=subprocess.DEVNULL)
+def burners():
+    """Two CPU-bound processes, stopped in teardown."""
+    processes = [subprocess.Popen([sys.executable, '-c', 'while True: pass'])
+                 for _ in range(2)]
     yield
-    for process in (*burners, echo):
+    for process in processes:
         process.kill()
         process.wait(timeout=10)
 
 
 @pytest.mark.ros
 @pytest.mark.slow
-def test_five_recorded_lockstep_runs_under_load_have_every_sample(tmp_path, ros_env, load):
+def test_five_recorded_lockstep_runs_under_load_have_every_sample(tmp_path, ros_env, burners):
+    """Beside two CPU-bound processes and a user's echo of desired_plan. Each run has a domain
+    of its own: once, the controllers of a run started right after another in the same domain
+    got a stamp from before their plant's first (then dropped its odometry as going
+    backwards, and the run stalled at t = 0)."""
     duration = 5.0
     for index in range(5):
-        record = tmp_path / f'run{index}.mcap'
-        run = Launcher('--duration', str(duration), '--record', str(record), env=ros_env)
-        code = run.finish(timeout=240)
-        assert code == 0, run.stderr[-3000:]
+        env = dict(ros_env, ROS_DOMAIN_ID=str(unique_domain_id()))
+        echo = subprocess.Popen([sys.executable, '-c', ECHO], env=env,
+                                stdout=subprocess.DEVNULL)
+        try:
+            record = tmp_path / f'run{index}.mcap'
+            run = Launcher('--duration', str(duration), '--record', str(record), env=env)
+            code = run.finish(timeout=240)
+        finally:
+            echo.kill()
+            echo.wait(timeout=10)
+        assert code == 0, run.stderr
         assert_every_sample(record, duration, run.stderr)
+        assert '/desired_plan' in run.stdout and 'the recording is incomplete' not in run.stderr
 
 
 # -- realtime says what it lost ---------------------------------------------------------------
