@@ -72,6 +72,40 @@ def test_the_expected_topics_alone_are_held_to_the_runs_start_and_end():
     assert '/odom' in table and '0.000-0.050 (5)' in table
 
 
+@pytest.mark.ros
+def test_the_recorder_acknowledges_once_ready_and_writes_what_it_missed(tmp_path):
+    """recorder_node as an observer: no receipt before it has matched the odometry's
+    publisher, then the newest stamp it took; its file accounts for 7 samples never sent."""
+    from rclpy.node import Node
+    from recording_support import ros_context, sample_message, spin_until
+    from test_recording_node import recorder_node
+    from wmr_dualloop.nodes import listen, advertise
+    path, receipts = tmp_path / 'run.mcap', []
+    with ros_context(unique_domain_id()) as (context, executor):
+        plant = Node('plant', context=context)
+        listen(plant, 'received', receipts.append)
+        recorder = recorder_node(context, path, topics=['odom'])
+        executor.add_node(plant)
+        executor.add_node(recorder)
+        spin_until(executor, lambda: False, 0.5)
+        assert receipts == []                       # nothing published odom yet
+        odom = advertise(plant, 'odom')
+        assert spin_until(executor, lambda: receipts, 15.0)
+        assert receipts[-1].frame_id == '/recorder' and receipts[-1].stamp.sec == 0
+        sent = [k for k in range(60) if not 20 <= k < 27]
+        for k in sent:
+            odom.publish(sample_message('odom', k))
+            executor.spin_once(timeout_sec=0.0)
+        newest = sample_message('odom', sent[-1]).header.stamp
+        assert spin_until(executor, lambda: receipts[-1].stamp == newest, 15.0)
+        executor.remove_node(recorder)
+        recorder.destroy_node()
+    recording = open_recording(str(path))
+    account = recording.samples['/odom']
+    assert account['samples'] == len(sent) and account['missed'] == 7
+    assert [g[2] for g in account['gaps']] == [7]
+
+
 # -- the metrics survive a missed sample ----------------------------------------------------
 
 @pytest.fixture(scope='module')

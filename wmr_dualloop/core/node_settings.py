@@ -104,9 +104,10 @@ class PlantNodeConfig(Validated):
                                    'by more than observer_lag samples (the launcher: 1, 2 with '
                                    'a bridge)', 0, kind=int, lo=0, hi=100)
     observer_lag: int = spec('lockstep: odometry samples the plant may publish past the newest '
-                             'one every observer has acknowledged; below the topics\' history '
-                             'depth (100), so no reliable writer overwrites a sample an '
-                             'observer has not taken', 20, kind=int, lo=1, hi=80)
+                             'one every observer has acknowledged; with the receipts\' 5 '
+                             'below the topics\' history depth (100), so no reliable writer '
+                             'overwrites a sample an observer has not taken', 50, kind=int,
+                             lo=1, hi=90)
     observer_timeout: float = spec('lockstep: wall seconds the run waits for an observer\'s '
                                    'receipt before going on without it (warned; waited for '
                                    'again once it has caught up)', 5.0, lo=0.0, lo_open=True,
