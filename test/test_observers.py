@@ -172,6 +172,18 @@ def assert_every_sample(path, duration, err):
     assert account['/desired_plan']['missed'] == 0
 
 
+def frozen_launch(env, after, pause, *args):
+    """``wmr-launch *args``, frozen by SIGSTOP ``after`` s into the plant's run for ``pause``
+    s (its observer with it); ``(the Launcher, its exit status)``."""
+    run = Launcher(*args, env=env)
+    run.wait_for_the_plant()
+    time.sleep(after)
+    os.kill(run.process.pid, signal.SIGSTOP)
+    time.sleep(pause)
+    os.kill(run.process.pid, signal.SIGCONT)
+    return run, run.finish(timeout=120)
+
+
 @pytest.mark.ros
 @pytest.mark.slow
 def test_a_lockstep_run_waits_for_an_observer_descheduled_for_two_seconds(tmp_path, ros_env):
@@ -179,13 +191,7 @@ def test_a_lockstep_run_waits_for_an_observer_descheduled_for_two_seconds(tmp_pa
     an unwaited run at the graph's pace and twice a writer's history: the plant holds
     instead, and the recording has every sample."""
     record = tmp_path / 'run.mcap'
-    run = Launcher('--duration', '4', '--record', str(record), env=ros_env)
-    run.wait_for_the_plant()
-    time.sleep(0.5)
-    os.kill(run.process.pid, signal.SIGSTOP)
-    time.sleep(2.0)
-    os.kill(run.process.pid, signal.SIGCONT)
-    code = run.finish(timeout=120)
+    run, code = frozen_launch(ros_env, 0.5, 2.0, '--duration', '4', '--record', str(record))
     assert code == 0, run.stderr
     assert_every_sample(record, 4.0, run.stderr)
     assert 'missed' in run.stdout and 'going on without' not in run.stderr
@@ -235,14 +241,8 @@ def test_a_realtime_recording_that_missed_samples_says_so_and_exits_3(tmp_path, 
     histories (100 samples, 1 s) no longer hold. The recording accounts for it, the launcher
     prints it and exits 3, the metrics are still computed."""
     record, metrics = tmp_path / 'run.mcap', tmp_path / 'metrics.json'
-    run = Launcher('--mode', 'realtime', '--duration', '8', '--record', str(record),
-                   '--json', str(metrics), env=ros_env)
-    run.wait_for_the_plant()
-    time.sleep(1.0)
-    os.kill(run.process.pid, signal.SIGSTOP)
-    time.sleep(3.0)
-    os.kill(run.process.pid, signal.SIGCONT)
-    code = run.finish(timeout=120)
+    run, code = frozen_launch(ros_env, 1.0, 3.0, '--mode', 'realtime', '--duration', '8',
+                              '--record', str(record), '--json', str(metrics))
     assert code == 3, run.stderr[-3000:]
     assert 'the recording is incomplete' in run.stderr
     _, account = recorded_account(record)
@@ -256,3 +256,45 @@ def test_a_realtime_recording_that_missed_samples_says_so_and_exits_3(tmp_path, 
     assert analysed.returncode == 0, analysed.stderr
     row = next(line for line in analysed.stdout.splitlines() if line.startswith('/odom '))
     assert row.split()[1:2] == [str(801 - lost)] and row.split()[5] == str(lost)
+
+
+# -- real-time priority ----------------------------------------------------------------------
+
+class Logger:
+    def __init__(self):
+        self.lines = []
+
+    def warning(self, text):
+        self.lines.append(('warning', text))
+
+    def info(self, text):
+        self.lines.append(('info', text))
+
+
+def test_a_refused_realtime_priority_is_said_once_and_changes_nothing(monkeypatch):
+    from wmr_dualloop.nodes.scheduling import use_realtime_priority
+
+    def refuse(*_):
+        raise PermissionError(1, 'Operation not permitted')
+    monkeypatch.setattr(os, 'sched_setscheduler', refuse)
+    logger = Logger()
+    assert not use_realtime_priority(50, logger)
+    assert len(logger.lines) == 1 and logger.lines[0][0] == 'warning'
+    assert 'realtime_priority 50: refused' in logger.lines[0][1]
+    assert 'Operation not permitted' in logger.lines[0][1]
+    assert not use_realtime_priority(0, logger) and len(logger.lines) == 1
+
+
+def test_a_permitted_realtime_priority_applies_to_every_thread(monkeypatch):
+    from wmr_dualloop.nodes.scheduling import use_realtime_priority
+    applied = []
+    monkeypatch.setattr(os, 'sched_setscheduler',
+                        lambda tid, policy, param: applied.append((tid, policy,
+                                                                   param.sched_priority)))
+    logger = Logger()
+    assert use_realtime_priority(30, logger)
+    threads = {int(t) for t in os.listdir('/proc/self/task')}
+    assert {tid for tid, _, _ in applied} == threads
+    assert {(policy, level) for _, policy, level in applied} == {(os.SCHED_FIFO, 30)}
+    assert logger.lines == [('info', f'realtime_priority 30: SCHED_FIFO for the '
+                             f'{len(threads)} threads of the process')]

@@ -49,7 +49,8 @@ is warned about and no longer waited for until it has caught up. ``realtime_prio
 the process at real-time priority (:mod:`.scheduling`).
 
 Health on ``/diagnostics`` (1 Hz wall clock, the clock of its other timers): braking, late
-torques, latency, the observers and how often a lockstep run waited for them.
+torques, latency, the worst gap between two answers (also in the last line, ``done``), the
+observers and how often a lockstep run waited for them.
 """
 
 import math
@@ -102,6 +103,7 @@ class PlantSimNode(Node):
         self.plant = scenario_plant(scenario)
         self.odometry = scenario_odometry(scenario, self.period)
         self.drive = Drive(scenario.drive, scenario.plant.model.input_gains)
+        self._gap_limit = scenario.drive.torque_timeout
         self.half_track = scenario.plant.model.half_track
         self.wheel_radius = scenario.plant.model.wheel_radius
         self.state0 = scenario_start(scenario, make_trajectory(configs['trajectory']))
@@ -139,6 +141,8 @@ class PlantSimNode(Node):
         self._sent = {}              # odometry stamp ns -> (wall time, publish interval)
         self._last_publish = math.nan
         self._last_arrival = math.nan
+        self.worst_gap = 0.0         # longest wall time between two answers arriving [s]
+        self.long_gaps = 0           # of them longer than drive.torque_timeout
         self._latencies = []         # realtime: latencies [s] since the last health report
         self._late = 0
         self._resent = -math.inf     # lockstep: wall time of the last repeated odometry
@@ -248,6 +252,10 @@ class PlantSimNode(Node):
                              *self._pulse]
         self._latencies.append(arrived - sent)
         self._late += not applied
+        gap = arrived - self._last_arrival
+        if gap > self.worst_gap:
+            self.worst_gap = gap
+        self.long_gaps += gap > self._gap_limit
         self._last_arrival = arrived
         self._status_pub.publish(self._status)
 
@@ -259,7 +267,9 @@ class PlantSimNode(Node):
         wall = time.perf_counter() - self._started_wall
         simulated = self.step_index * self.period
         self.get_logger().info(f'done: {simulated:g} s simulated in {wall:.3f} s wall '
-                               f'(x{simulated / wall:.2f})')
+                               f'(x{simulated / wall:.2f}); torques: worst gap '
+                               f'{self.worst_gap * 1e3:.1f} ms, {self.long_gaps} gap(s) over '
+                               f'{self._gap_limit:g} s')
         for timer in (self._tick_timer, self._stall_timer):
             if timer is not None:
                 timer.cancel()
@@ -430,6 +440,7 @@ class PlantSimNode(Node):
                   'latency_p99_ms': float(np.percentile(latencies, 99)) * 1e3
                   if latencies else math.nan,
                   'dropped': sum(self.filter.dropped.values()),
+                  'worst_torque_gap_ms': self.worst_gap * 1e3,
                   'observers': len(self._receipts), 'observer_holds': self.holds,
                   'observers_not_waited_for': len(self._ignored)}
         if self.step_index is None:

@@ -7,16 +7,18 @@ with and without real-time priority for the inner loop.
 Starts ``--burners`` CPU-bound processes (``while True: pass``, normal priority), then runs
 ``wmr-launch --mode realtime`` twice, each a fresh graph: without ``--realtime-priority`` and
 with ``--realtime-priority PRIORITY`` (``force_controller`` and ``plant_sim`` at
-``SCHED_FIFO``; a node that is refused says so, and the report says whether it was). From
-each run's recording it reads the plant's ``plant_status``: ``arrival_interval``, the wall
-time between two torque messages arriving at the plant, is the torque stream's gap. It prints
-per run the gap's p50 / p99 / max, the gaps longer than ``drive.torque_timeout`` (each one a
-braking of the simulated drive) and the samples the recording missed. The burners are
-stopped whatever happens.
+``SCHED_FIFO``; a node that is refused says so, and the report says whether it was). The
+torque stream's gap is the wall time between two torque messages arriving at the plant: the
+plant's last line gives the worst one and the number longer than ``drive.torque_timeout``
+(each a braking of the simulated drive) over the whole run; the p50 and p99 come from the
+``plant_status`` rows (``arrival_interval``) the recording holds, with how many it holds (the
+launcher's observer runs at normal priority and may miss some), and the samples it missed.
+The burners are stopped whatever happens.
 """
 
 import argparse
 import os
+import re
 import subprocess
 import sys
 import tempfile
@@ -29,9 +31,11 @@ from ..recording.reader import iter_messages, open_recording, recorded_samples
 from ..recording.samples import missed
 from .report import percentiles_ms, write_json
 
+DONE = re.compile(r'torques: worst gap ([0-9.]+) ms, (\d+) gap\(s\) over')
+
 
 def run_once(config_path, duration, priority, directory):
-    """One realtime launch; ``(exit status, plant_status columns, samples missed, refused)``."""
+    """One realtime launch; its figures."""
     record = os.path.join(directory, f'priority{priority}.mcap')
     command = [sys.executable, '-m', 'wmr_dualloop.tools.launch', '--config', config_path,
                '--mode', 'realtime', '--duration', repr(float(duration)), '--record', record,
@@ -44,30 +48,29 @@ def run_once(config_path, duration, priority, directory):
     builder = TraceBuilder()
     for topic, _, msg in iter_messages(recording, ['plant_status']):
         builder.add(topic, msg)
-    return (result.returncode, builder.plant_status(), missed(recorded_samples(recording)),
-            'refused by the system' in result.stderr)
-
-
-def figures(status, timeout):
-    """The gap figures of one run's ``plant_status`` columns."""
-    gaps = status['arrival_interval'][1:]
+    done = DONE.search(result.stderr)
+    if done is None:
+        raise RuntimeError(f'the plant did not finish ({result.returncode}):\n'
+                           + result.stderr[-3000:])
+    gaps = builder.plant_status()['arrival_interval'][1:]
     gaps = gaps[np.isfinite(gaps)]
-    return {'torque_gap_ms': percentiles_ms(gaps), 'answers': int(gaps.size + 1),
-            f'gaps_over_{timeout * 1e3:g}_ms': int(np.count_nonzero(gaps > timeout))}
+    return {'worst_gap_ms': float(done.group(1)), 'gaps_over_timeout': int(done.group(2)),
+            'recorded_gap_ms': percentiles_ms(gaps), 'recorded_answers': int(gaps.size + 1),
+            'exit_status': result.returncode,
+            'samples_missed': missed(recorded_samples(recording)),
+            'priority_refused': 'refused by the system' in result.stderr}
 
 
 def bench(config_path, duration, burners, priority):
     """The figures of both runs, keyed ``normal`` and ``realtime_priority_<N>``."""
-    timeout = load_experiment_config(config_path).scenario.drive.torque_timeout
     busy = [subprocess.Popen([sys.executable, '-c', 'while True: pass'])
             for _ in range(burners)]
-    out = {'duration_s': duration, 'burners': burners, 'load_before': os.getloadavg()[0]}
+    out = {'duration_s': duration, 'burners': burners, 'load_before': os.getloadavg()[0],
+           'torque_timeout_s': load_experiment_config(config_path).scenario.drive.torque_timeout}
     try:
         with tempfile.TemporaryDirectory(prefix='wmr-torque-gaps-') as directory:
             for label, level in (('normal', 0), (f'realtime_priority_{priority}', priority)):
-                code, status, lost, refused = run_once(config_path, duration, level, directory)
-                out[label] = dict(figures(status, timeout), exit_status=code,
-                                  samples_missed=lost, priority_refused=refused)
+                out[label] = run_once(config_path, duration, level, directory)
     finally:
         for process in busy:
             process.kill()
@@ -96,11 +99,11 @@ def main(argv=None):
     for label, run in result.items():
         if not isinstance(run, dict):
             continue
-        gap = run['torque_gap_ms']
-        over = next(k for k in run if k.startswith('gaps_over_'))
-        print(f'{label:<24} torque gap p50 {gap["p50"]:.2f} ms  p99 {gap["p99"]:.2f} ms  '
-              f'max {gap["max"]:.1f} ms  {over} {run[over]}  answers {run["answers"]}  '
-              f'missed samples {run["samples_missed"]}  exit {run["exit_status"]}'
+        gap = run['recorded_gap_ms']
+        print(f'{label:<24} worst torque gap {run["worst_gap_ms"]:.1f} ms, '
+              f'{run["gaps_over_timeout"]} over {result["torque_timeout_s"]:g} s; recorded rows '
+              f'{run["recorded_answers"]}: p50 {gap["p50"]:.2f} ms, p99 {gap["p99"]:.2f} ms; '
+              f'recording missed {run["samples_missed"]} samples; exit {run["exit_status"]}'
               + ('  (priority refused)' if run['priority_refused'] else ''))
     if args.json:
         write_json(args.json, result)
