@@ -250,7 +250,7 @@ def test_a_realtime_recording_that_missed_samples_says_so_and_exits_3(tmp_path, 
     assert lost > 0, account['/odom']
     assert account['/odom']['samples'] + lost == 801
     assert '/odom' in run.stdout and str(lost) in run.stdout
-    assert json.loads(metrics.read_text())['rms_position_error_m'] > 0
+    assert json.loads(metrics.read_text())['max_abs_torque_nm'] > 0
     analysed = subprocess.run([sys.executable, '-m', 'wmr_dualloop.tools.analyze', str(record)],
                               capture_output=True, text=True, timeout=120, env=ros_env)
     assert analysed.returncode == 0, analysed.stderr
