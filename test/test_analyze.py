@@ -108,8 +108,12 @@ def test_a_recorded_run_reproduces_the_headless_metrics_and_figures(run60, tmp_p
     with open(tmp_path / 'm.json', encoding='utf-8') as stream:
         metrics = json.load(stream)
     expected = compute_metrics(trace)
-    # as wmr-launch prints: the metrics, the pace and the nodes' diagnostics timeline
-    assert set(metrics) == set(expected) | {'realtime_factor', 'diagnostics'}
+    # as wmr-launch prints: the metrics, the pace, the nodes' diagnostics timeline and the
+    # account of the samples (counted from the file: this writer leaves none in it)
+    assert set(metrics) == set(expected) | {'realtime_factor', 'diagnostics', 'samples'}
+    odom = metrics['samples']['/odom']
+    assert (odom['samples'], odom['missed'], odom['last']) == (6001, 0, pytest.approx(60.0))
+    assert '/odom' in result.stdout and 'missed' in result.stdout
     for key in ('rms_position_error_m', 'max_abs_torque_nm', 'tracking_cost', 'solves',
                 'steps', 'eso_max_abs_error_after_8s', 'pulse_recovery_time_s',
                 'final_position_error_m', 'sim_time_s', 'step_time_median_ms'):

@@ -12,7 +12,9 @@ The ROS side is :mod:`wmr_dualloop.nodes.recorder_node`: ``RecorderNode`` (the e
 from ..interfaces import TOPICS, recorded_qos
 
 # Relative topic name -> (message type, QoS the publishers offer: 'reliable', 'latched' =
-# reliable and transient-local, 'best_effort'): every topic of the graph's interface. Recorded
-# by default, and subscribed with the matching request before any publisher appears, so that a
-# run started right after the recorder loses nothing.
-GRAPH_TOPICS = {name: (topic.type, recorded_qos(name)) for name, topic in TOPICS.items()}
+# reliable and transient-local, 'best_effort'): every topic of the graph's interface but the
+# observers' receipts (`received`: a recorder would record its own). Recorded by default, and
+# subscribed with the matching request before any publisher appears, so that a run started
+# right after the recorder loses nothing.
+GRAPH_TOPICS = {name: (topic.type, recorded_qos(name)) for name, topic in TOPICS.items()
+                if name != 'received'}

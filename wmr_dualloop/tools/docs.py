@@ -36,6 +36,7 @@ import time
 
 from ..core.config import SHARED_SECTIONS, load_experiment_config, parameter_specs
 from ..interfaces import LMPC_STATUS_FIELDS, PLANT_STATUS_FIELDS, REASON_CODES, TOPICS
+from ..recording import GRAPH_TOPICS
 
 ROOT = os.path.normpath(os.path.join(os.path.dirname(__file__), '..', '..'))
 CONFIG = os.path.join(ROOT, 'config', 'paper.yaml')
@@ -205,7 +206,8 @@ def topic_table():
              '| --- | --- | --- | --- | --- | --- |']
     for topic in TOPICS.values():
         publishers = '; '.join(_who(topic.name, 'pub')) or topic.publisher
-        subscribers = '; '.join(_who(topic.name, 'sub') + list(OBSERVERS))
+        subscribers = '; '.join(_who(topic.name, 'sub')
+                                + (list(OBSERVERS) if topic.name in GRAPH_TOPICS else []))
         lines.append(f'| `{topic.name}` | {topic.type.replace("/msg/", "/")} | '
                      f'{_qos_text(topic.qos)} | {publishers} | {subscribers} | '
                      f'{topic.content} |')

@@ -259,7 +259,7 @@ class GraphRun:
                 signal.signal(number, handler)
         try:
             summary, expected = self._samples(observer, finished=status == 0)
-            reported = self._report(observer) if self.thread.failure is None else 1
+            reported = self._report(observer, summary) if self.thread.failure is None else 1
             sys.stdout.write(format_samples(summary) + '\n')
             sys.stdout.flush()
         finally:
@@ -367,7 +367,7 @@ class GraphRun:
         supervisor.finish()
         return 1 if supervisor.deaths else 0
 
-    def _report(self, observer):
+    def _report(self, observer, samples):
         from ..analysis.diagnostics import format_rows
         builder = observer.builder()
         restarts = self.supervisor.restarts
@@ -398,7 +398,7 @@ class GraphRun:
         if self.args.restart:
             metrics['restarts'] = dict(restarts)
         health = builder.timeline.rows((builder.t_start_ns or 0) / 1e9)
-        self.metrics = dict(metrics, diagnostics=health)
+        self.metrics = dict(metrics, diagnostics=health, samples=samples)
         sys.stdout.write(format_metrics(metrics) + '\n' + format_rows(health) + '\n')
         for key in ('jitter_ms', 'latency_ms', 'odom_jitter_ms'):
             if key in metrics:
