@@ -78,6 +78,7 @@ setup(
             'wmr-baselines = wmr_dualloop.tools.baselines:main',
             'wmr-identify = wmr_dualloop.tools.identify:main',
             'wmr-robot = wmr_dualloop.tools.robot:main',
+            'wmr-torque-gap-bench = wmr_dualloop.tools.torque_gap_bench:main',
         ] + [f'{name} = wmr_dualloop.nodes.executable:main' for name in NODE_EXECUTABLES],
     },
 )

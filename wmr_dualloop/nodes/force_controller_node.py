@@ -44,6 +44,7 @@ while it holds the robot at rest for lack of commands or when no measurement cam
 second; with the plan age, clamped commands, dropped messages (``dropped_<topic>_<kind>``
 for the kinds of :mod:`..core.stamps` and ``frame``), saturated steps, steps whose torque the
 overspeed governor limited and observer steps whose gap was cut (``eso.max_substeps``).
+``realtime_priority`` runs the process at real-time priority (:mod:`.scheduling`).
 
 **Hostile input.** A measurement stamped more than ``stamp_limits.ahead`` after the node clock,
 more than ``stamp_limits.behind`` before it (realtime), or before the last one accepted, is
@@ -72,6 +73,7 @@ from .diagnostics import ERROR, OK, WARN, Diagnostics
 from .parameters import ParameterSet
 from .plan_message import read_plan
 from .torque_output import TorqueOutput
+from .scheduling import use_realtime_priority
 
 SILENT_AFTER = 1.0   # wall s without a measurement before the status says so
 
@@ -133,6 +135,7 @@ class ForceControllerNode(Node):
             f'{loop}, limits |v| <= {force.limits.v_max:g} m/s, |omega| <= '
             f'{force.limits.omega_max:g} rad/s, torque limit {force.torque_limit:g} N m, mode '
             f'{settings.mode}, measuring {settings.velocity_source}, output {settings.output}')
+        use_realtime_priority(settings.realtime_priority, self.get_logger())
         self.diagnostics.start()
 
     # -- commands --------------------------------------------------------------------------
