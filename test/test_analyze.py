@@ -109,9 +109,12 @@ def test_a_recorded_run_reproduces_the_headless_metrics_and_figures(run60, tmp_p
     with open(tmp_path / 'm.json', encoding='utf-8') as stream:
         metrics = json.load(stream)
     expected = compute_metrics(trace)
-    # as wmr-launch prints: the metrics, the pace, the nodes' diagnostics timeline and the
-    # account of the samples (counted from the file: this writer leaves none in it)
-    assert set(metrics) == set(expected) | {'realtime_factor', 'diagnostics', 'samples'}
+    # as wmr-launch prints: the metrics, the pace, the plant engine (a recording without it
+    # is the model's), the nodes' diagnostics timeline and the account of the samples
+    # (counted from the file: this writer leaves none in it)
+    assert set(metrics) == set(expected) | {'realtime_factor', 'plant_engine', 'diagnostics',
+                                            'samples'}
+    assert metrics['plant_engine'] == 'model'
     odom = metrics['samples']['/odom']
     assert (odom['samples'], odom['missed'], odom['last']) == (6001, 0, pytest.approx(60.0))
     assert '/odom' in result.stdout and 'missed' in result.stdout

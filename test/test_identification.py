@@ -270,9 +270,11 @@ def drive_through_graph(path, values, timeout):
     graph = InProcessGraph(path, nodes=('plant_sim',), extra={'plant_sim': {
         'wait_for_subscribers': 2, 'publish_joint_states': True}})
     try:
+        # On the plant's /clock: the node judges odometry stamps against its own clock.
         node = IdentifyNode(context=graph.context, parameter_overrides=[
-            Parameter(k, value=list(v) if isinstance(v, tuple) else v)
-            for k, v in values.items()])
+            Parameter('use_sim_time', value=True), *(
+                Parameter(k, value=list(v) if isinstance(v, tuple) else v)
+                for k, v in values.items())])
         graph.executor.add_node(node)
         assert graph.spin_until(lambda: node.ended is not None, timeout=timeout)
         graph.executor.remove_node(node)
@@ -383,7 +385,8 @@ def _plant_process(path, env, mode):
 def _identify_process(path, out, env, duration):
     return subprocess.Popen([sys.executable, '-m', 'wmr_dualloop.tools.identify',
                              '--params-file', path, '--out', str(out), '--duration',
-                             str(duration)], env=env, cwd=ROOT, stdout=subprocess.PIPE,
+                             str(duration), '--ros-args', '-p', 'use_sim_time:=true'],
+                            env=env, cwd=ROOT, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
 
 

@@ -83,7 +83,7 @@ def test_the_force_controller_drops_odometry_in_another_frame():
         odom.publish(odometry(seconds_to_ns(0.03)))
         assert graph.spin_until(lambda: node._answered_ns == seconds_to_ns(0.03), timeout=5)
         assert node._health()[2]['dropped_odom_frame'] == 2
-        assert all(np.isfinite(node._efforts.effort))
+        assert all(np.isfinite(node._torques.message.effort))
     finally:
         graph.close()
 

@@ -109,6 +109,7 @@ class IdentifyNodeConfig(TorqueOutputConfig):
                                'controller\'s)', 20.0, lo=0.0, lo_open=True, hi=1e4)
     odometry_timeout: float = spec('wall time without odometry after which the drive sets '
                                    'the torques to zero and ends [s]', 0.2, lo=0.01, hi=10.0)
+    stamp_limits: StampLimits = dataclasses.field(default_factory=StampLimits)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -8,7 +8,12 @@ own :class:`~.torque_output.TorqueOutput` (``wheel_torques`` or ``effort_command
 with the odometry's stamp): the robot is driven as the force controller will drive it. Time
 is the odometry's stamps (system clock or simulated, whichever the robot stamps with). The
 wheel speeds of ``joint_states`` (of ``joints``, when the robot publishes them) are recorded
-with their stamps, for the fit of the wheel radius and half track.
+with their stamps, for the fit of the wheel radius and half track. As in the force controller,
+an odometry in other frames than ``frames.odom`` -> ``frames.base_link``, or stamped more than
+``stamp_limits.ahead`` after the node clock, more than ``stamp_limits.behind`` before it or
+before the last one accepted, is dropped and counted (:mod:`..core.stamps`): on a simulated
+robot stamping simulated time, run it with ``use_sim_time``. A repeated stamp (a plant asking
+again) is answered again.
 
 It ends (:attr:`IdentifyNode.ended`) when the drive is done (``end``: the excitation's
 duration; ``radius``: the robot went farther than ``identify.radius``; ``interrupted``:
@@ -23,6 +28,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from ..core.identification import Excitation
+from ..core.stamps import StampGate
 from . import MessageFilter, finite, listen, read_odometry, stamp_ns
 from .parameters import ParameterSet
 from .torque_output import TorqueOutput
@@ -43,6 +49,9 @@ class IdentifyNode(Node):
         self.excitation = Excitation(configs['own'].identify, configs['model'],
                                      settings.torque_limit)
         self.output = TorqueOutput(self, settings)
+        self.frames = configs['frames']
+        self.stamps = StampGate(settings.stamp_limits)
+        self._torques = (0.0, 0.0)
         self.ended = None
         self._last_ns = None
         self._last_wall = None
@@ -56,19 +65,25 @@ class IdentifyNode(Node):
         self.excitation.stop(reason)
 
     def _on_odom(self, raw):
-        ns, pose, velocity, _ = read_odometry(raw)
+        ns, pose, velocity, frame, child = read_odometry(raw)
         if not self.filter.check('odom', finite(pose + velocity), 'NaN or Inf') or \
-                not self.filter.check('odom', self._last_ns is None or ns > self._last_ns,
-                                      'stamp not after the last'):
+                not self.filter.frames('odom', frame, child, self.frames):
+            return
+        accepted, repeat = self.filter.stamp('odom', self.stamps, ns,
+                                             self.get_clock().now().nanoseconds, self)
+        if not accepted:
+            return
+        if repeat:
+            self.output.publish(ns, self._torques)
             return
         if self._last_ns is None:
             self.get_logger().info(f'first odom (stamp {ns / 1e9:.3f} s): driving')
         self._last_ns, self._last_wall = ns, time.monotonic()
         if self.ended == 'odometry':
             return
-        torques = self.excitation.step(ns / 1e9, pose + velocity) if self.ended is None \
-            else (0.0, 0.0)
-        self.output.publish(ns, torques)
+        self._torques = self.excitation.step(ns / 1e9, pose + velocity) \
+            if self.ended is None else (0.0, 0.0)
+        self.output.publish(ns, self._torques)
         if self.ended is None and self.excitation.done:
             self.ended = self.excitation.reason or 'end'
 
