@@ -79,7 +79,7 @@ def test_the_law_turns_on_the_spot_toward_a_target_behind_and_keeps_pace_on_the_
     assert command[0] == 0.0 and abs(command[1]) == 1.0
     on_path = approach.step(6.0, [ref.x, ref.y, ref.theta], trajectory, bounds)
     assert on_path[0] == pytest.approx(ref.v, rel=0.15)
-    assert abs(on_path[1] - ref.omega) < 0.1
+    assert abs(on_path[1] - ref.omega) < 0.15     # chasing a point 1.2 s on, it cuts in a little
 
 
 def test_the_intercept_is_the_first_point_of_the_reference_reachable_by_its_time():
@@ -116,11 +116,13 @@ def test_from_far_starts_the_default_controller_reaches_the_path_within_20_s(ini
 @given(distance=st.floats(0.0, 6.0), direction=st.floats(-np.pi, np.pi),
        heading=st.floats(-np.pi, np.pi))
 @example(distance=5.982, direction=-2.874, heading=2.05)
+@example(distance=5.968, direction=2.886, heading=1.585)
 def test_from_any_start_within_6_m_and_any_heading_the_robot_reaches_the_path(
         distance, direction, heading):
-    """Within 21 s: 299 of 300 random starts took at most 20 s; the slowest, the example,
-    20.7 s (6 m beyond the rose's first petal, facing away: the robot has to cross the rose
-    and turn about at the far petal's tip; the nonlinear MPC needs 19.75 s there)."""
+    """Within 21 s: 899 of 900 random starts took at most 20 s; the slowest, the second
+    example, 20.7 s (6 m beyond the rose's first petal, facing away: the robot has to cross
+    the rose and turn about at a far petal; the nonlinear MPC needs 18.57 s there). The
+    first example, the slowest of an earlier sample, takes 19.5 s."""
     config, _, trace = far_run((distance * np.cos(direction), distance * np.sin(direction),
                                 heading), 25.0)
     assert_reached_within_bounds(config, trace, within=21.0)

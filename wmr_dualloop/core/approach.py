@@ -64,7 +64,7 @@ class ApproachConfig(Validated):
     engage_heading: float = spec('heading error |e_theta| above which the approach engages '
                                  '[rad]', 1.5, lo=0.0, lo_open=True, hi=math.pi, live=True)
     release_distance: float = spec('position error below which, with the heading error below '
-                                   'release_heading, the approach ends [m]', 0.1, lo=0.0,
+                                   'release_heading, the approach ends [m]', 0.15, lo=0.0,
                                    lo_open=True, hi=1e3, live=True)
     release_heading: float = spec('heading error below which, with the position error below '
                                   'release_distance, the approach ends [rad]', 0.3, lo=0.0,
@@ -73,14 +73,14 @@ class ApproachConfig(Validated):
                         1.0, lo=0.0, lo_open=True, hi=1.0, live=True)
     turn_gain: float = spec('gain of the turn rate on the bearing error [1/s]', 3.0, lo=0.0,
                             lo_open=True, hi=100.0, live=True)
-    lookahead: float = spec('least time ahead on the reference of the point pursued [s]', 1.0,
+    lookahead: float = spec('least time ahead on the reference of the point pursued [s]', 1.2,
                             lo=0.0, lo_open=True, hi=60.0, live=True)
     tangent: float = spec('distance beyond the point pursued, along the reference\'s heading, '
-                          'of the point steered to [m]', 0.2, lo=0.0, hi=100.0, live=True)
+                          'of the point steered to [m]', 0.3, lo=0.0, hi=100.0, live=True)
     behind: float = spec('share of the distance to the point pursued that the point steered '
                          'to is set back along the reference\'s heading', 0.3, lo=0.0, hi=10.0,
                          live=True)
-    behind_max: float = spec('largest set-back of the point steered to [m]', 1.0, lo=0.0,
+    behind_max: float = spec('largest set-back of the point steered to [m]', 1.4, lo=0.0,
                              hi=100.0, live=True)
     horizon: float = spec('how far along the reference the intercept is searched [s]', 30.0,
                           lo=0.0, lo_open=True, hi=3600.0, live=True)
