@@ -138,7 +138,9 @@ def _text(value):
     return json.dumps(value, sort_keys=True, default=repr)
 
 
-def _mapping(where, value, allowed=None):
+def require_mapping(where, value, allowed=None):
+    """``value`` if it is a mapping with keys among ``allowed`` (any, when None), else
+    ConfigError naming ``where``."""
     if not isinstance(value, dict):
         raise ConfigError(f'{where}: expected a mapping, got {value!r}')
     unknown = sorted(set(value) - set(allowed)) if allowed is not None else []
@@ -148,7 +150,8 @@ def _mapping(where, value, allowed=None):
     return value
 
 
-def _count(where, value, lo):
+def require_integer(where, value, lo):
+    """``value`` if it is an integer of at least ``lo``, else ConfigError naming ``where``."""
     if isinstance(value, bool) or not isinstance(value, int) or value < lo:
         raise ConfigError(f'{where}={value!r}: expected an integer >= {lo}')
     return value
@@ -157,7 +160,7 @@ def _count(where, value, lo):
 def _sections(where, value):
     """Check ``section -> parameters``; return ``section -> {dotted: value}``."""
     sections = {}
-    for section, params in _mapping(where, value or {}).items():
+    for section, params in require_mapping(where, value or {}).items():
         if section not in SECTIONS:
             raise ConfigError(f'{where}: unknown section {section!r}; expected '
                               f'{", ".join(SECTIONS)}')
@@ -168,7 +171,7 @@ def _sections(where, value):
 def _flat_values(where, params):
     """Dotted keys of nested parameters, keeping distribution mappings whole."""
     flat = {}
-    for key, value in _mapping(where, params or {}).items():
+    for key, value in require_mapping(where, params or {}).items():
         if isinstance(value, dict) and not (len(value) == 1 and next(iter(value)) in KINDS):
             flat.update({f'{key}.{k}': v for k, v in _flat_values(f'{where}.{key}',
                                                                   value).items()})
@@ -182,7 +185,7 @@ def _named(where, items, keys):
         raise ConfigError(f'{where}: expected a non-empty list')
     names = []
     for i, item in enumerate(items):
-        _mapping(f'{where}[{i}]', item, keys)
+        require_mapping(f'{where}[{i}]', item, keys)
         name = item.get('name')
         if not isinstance(name, str) or not name:
             raise ConfigError(f'{where}[{i}]: needs a name')
@@ -246,7 +249,7 @@ def _cell_runs(where, family, controller, base, duration):
 
 
 def _bounds(where, failure):
-    bounds = _mapping(f'{where}.bounds', failure.get('bounds', DEFAULT_BOUNDS))
+    bounds = require_mapping(f'{where}.bounds', failure.get('bounds', DEFAULT_BOUNDS))
     known = metric_names()
     for metric, bound in bounds.items():
         if metric not in known:
@@ -259,7 +262,7 @@ def _bounds(where, failure):
 def campaign_from_mapping(document, where, base_dir):
     """The :class:`Campaign` of a parsed spec; ``where`` names it in errors and relative
     paths are taken from ``base_dir``."""
-    _mapping(where, document, _TOP_KEYS)
+    require_mapping(where, document, _TOP_KEYS)
     for key in ('parameter_file', 'duration', 'runs_per_cell', 'controllers', 'families'):
         if key not in document:
             raise ConfigError(f'{where}: missing {key}')
@@ -268,10 +271,10 @@ def campaign_from_mapping(document, where, base_dir):
             or not duration > METRICS_START:
         raise ConfigError(f'{where}: duration={duration!r}: expected seconds > '
                           f'{METRICS_START:g} (the metrics window starts there)')
-    runs_per_cell = _count(f'{where}.runs_per_cell', document['runs_per_cell'], 1)
-    first_seed = _count(f'{where}.first_seed', document.get('first_seed', 0), 0)
-    bounds = _bounds(f'{where}.failure', _mapping(f'{where}.failure',
-                                                  document.get('failure') or {}, ('bounds',)))
+    runs_per_cell = require_integer(f'{where}.runs_per_cell', document['runs_per_cell'], 1)
+    first_seed = require_integer(f'{where}.first_seed', document.get('first_seed', 0), 0)
+    failure = require_mapping(f'{where}.failure', document.get('failure') or {}, ('bounds',))
+    bounds = _bounds(f'{where}.failure', failure)
     controllers = [{'name': item['name'],
                     'overrides': _sections(f'{where}.controllers[{i}].overrides',
                                            item.get('overrides'))}
@@ -283,9 +286,10 @@ def campaign_from_mapping(document, where, base_dir):
         parameters = _sections(f'{at}.parameters', item.get('parameters'))
         families.append({
             'name': item['name'],
-            'runs_per_cell': _count(f'{at}.runs_per_cell',
-                                    item.get('runs_per_cell', runs_per_cell), 1),
-            'first_seed': _count(f'{at}.first_seed', item.get('first_seed', first_seed), 0),
+            'runs_per_cell': require_integer(f'{at}.runs_per_cell',
+                                             item.get('runs_per_cell', runs_per_cell), 1),
+            'first_seed': require_integer(f'{at}.first_seed',
+                                          item.get('first_seed', first_seed), 0),
             'parameters': {section: {key: parse(f'{at}.parameters.{section}.{key}', value)
                                      for key, value in params.items()}
                            for section, params in parameters.items()}})

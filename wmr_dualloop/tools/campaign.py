@@ -62,21 +62,38 @@ def write_report(campaign, outcome, out_dir, cluster):
     return text
 
 
-def _interrupt(signum, frame):
+def interrupt(signum, frame):
+    """SIGTERM handler: stop as Ctrl-C does (what is finished stays stored)."""
     raise KeyboardInterrupt
+
+
+def add_cluster_arguments(parser):
+    """``--workers N`` or ``--scheduler ADDR``: where the runs go."""
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument('--workers', type=int, help='local worker processes (default: cores)')
+    where.add_argument('--scheduler', help='address of your Dask scheduler, tcp://host:port')
+
+
+def check_cluster_arguments(parser, args):
+    """Refuse a worker count below one (the parser's error: exit 2)."""
+    if args.workers is not None and args.workers < 1:
+        parser.error('--workers must be at least 1')
+
+
+def cluster_name(client, scheduler):
+    """How the cluster is named in the output: the scheduler's address, or the local
+    workers' count."""
+    return scheduler or f'local, {len(client.scheduler_info()["workers"])} workers'
 
 
 def main(argv=None):
     """Entry point of ``wmr-campaign``."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--spec', required=True, help='campaign spec (config/campaigns/*.yaml)')
-    where = parser.add_mutually_exclusive_group()
-    where.add_argument('--workers', type=int, help='local worker processes (default: cores)')
-    where.add_argument('--scheduler', help='address of your Dask scheduler, tcp://host:port')
+    add_cluster_arguments(parser)
     parser.add_argument('--out', required=True, help='output directory')
     args = parser.parse_args(argv)
-    if args.workers is not None and args.workers < 1:
-        parser.error('--workers must be at least 1')
+    check_cluster_arguments(parser, args)
     try:
         campaign = load_campaign(args.spec)
     except WmrError as exc:
@@ -87,11 +104,10 @@ def main(argv=None):
           f'families x {len(campaign.controllers)} controllers')
     os.makedirs(args.out, exist_ok=True)
     _say_if_outdated(RunStore(os.path.join(args.out, 'runs')))
-    previous = signal.signal(signal.SIGTERM, _interrupt)
+    previous = signal.signal(signal.SIGTERM, interrupt)
     try:
         with dask_client(args.workers, args.scheduler) as client:
-            cluster = args.scheduler or f'local, {len(client.scheduler_info()["workers"])} ' \
-                'workers'
+            cluster = cluster_name(client, args.scheduler)
             print(f'cluster: {cluster}')
             outcome = run_campaign(campaign, args.out, client)
     except KeyboardInterrupt:

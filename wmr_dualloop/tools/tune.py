@@ -43,7 +43,8 @@ from ..tuning.objective import evaluate
 from ..tuning.spec import load_tuning
 from ..tuning.study import (LostRuns, best_trial, counted, open_study, optimise,
                             write_plots)
-from .campaign import write_report
+from .campaign import (add_cluster_arguments, check_cluster_arguments, cluster_name, interrupt,
+                       write_report)
 from .report import write_json
 
 
@@ -135,23 +136,16 @@ def report(spec, study, entry, held_out, rate, cluster):
     return '\n'.join(lines), document
 
 
-def _interrupt(signum, frame):
-    raise KeyboardInterrupt
-
-
 def main(argv=None):
     """Entry point of ``wmr-tune``."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--spec', required=True, help='tuning spec (config/tuning/*.yaml)')
-    where = parser.add_mutually_exclusive_group()
-    where.add_argument('--workers', type=int, help='local worker processes (default: cores)')
-    where.add_argument('--scheduler', help='address of your Dask scheduler, tcp://host:port')
+    add_cluster_arguments(parser)
     parser.add_argument('--out', required=True, help='output directory (the study lives there)')
     parser.add_argument('--trials', type=int,
                         help='trials that count before stopping (default: the spec\'s)')
     args = parser.parse_args(argv)
-    if args.workers is not None and args.workers < 1:
-        parser.error('--workers must be at least 1')
+    check_cluster_arguments(parser, args)
     if args.trials is not None and args.trials < 1:
         parser.error('--trials must be at least 1')
     try:
@@ -164,11 +158,10 @@ def main(argv=None):
     print(f'{spec.name}: {spec.controller}, {len(spec.dimensions)} dimensions, '
           f'{len(spec.families)} families x {spec.training.runs} training seeds; '
           f'{len(counted(study))} of {trials} trials done')
-    previous = signal.signal(signal.SIGTERM, _interrupt)
+    previous = signal.signal(signal.SIGTERM, interrupt)
     try:
         with dask_client(args.workers, args.scheduler) as client:
-            cluster = args.scheduler or f'local, {len(client.scheduler_info()["workers"])} ' \
-                'workers'
+            cluster = cluster_name(client, args.scheduler)
             with tqdm(total=trials, initial=min(len(counted(study)), trials), unit='trial',
                       desc=f'tuning {spec.controller}', disable=None) as bar:
                 ran, wall = optimise(spec, study, client, args.out, trials, bar)

@@ -43,7 +43,8 @@ import re
 
 import yaml
 
-from ..campaign.spec import METRICS_START, SECTIONS, campaign_from_mapping, configured_value
+from ..campaign.spec import (METRICS_START, SECTIONS, campaign_from_mapping, configured_value,
+                             require_integer, require_mapping)
 from ..campaign.summary import metric_names
 from ..core.errors import ConfigError
 
@@ -183,16 +184,6 @@ class TuningSpec:
         return values
 
 
-def _mapping(where, value, allowed):
-    if not isinstance(value, dict):
-        raise ConfigError(f'{where}: expected a mapping, got {value!r}')
-    unknown = sorted(set(value) - set(allowed))
-    if unknown:
-        raise ConfigError(f'{where}: unknown key(s) {", ".join(map(str, unknown))}; expected '
-                          f'{", ".join(allowed)}')
-    return value
-
-
 def _number(where, value, lo=None):
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
             or (lo is not None and value < lo):
@@ -201,14 +192,8 @@ def _number(where, value, lo=None):
     return value
 
 
-def _integer(where, value, lo):
-    if isinstance(value, bool) or not isinstance(value, int) or value < lo:
-        raise ConfigError(f'{where}={value!r}: expected an integer >= {lo}')
-    return value
-
-
 def _seeds(where, value):
-    _mapping(where, value, _SEED_KEYS)
+    require_mapping(where, value, _SEED_KEYS)
     for key in _SEED_KEYS:
         if key not in value:
             raise ConfigError(f'{where}: missing {key}')
@@ -216,12 +201,12 @@ def _seeds(where, value):
     if not duration > METRICS_START:
         raise ConfigError(f'{where}.duration={duration!r}: expected seconds > '
                           f'{METRICS_START:g} (the metrics window starts there)')
-    return Seeds(_integer(f'{where}.first_seed', value['first_seed'], 0),
-                 _integer(f'{where}.runs', value['runs'], 1), float(duration))
+    return Seeds(require_integer(f'{where}.first_seed', value['first_seed'], 0),
+                 require_integer(f'{where}.runs', value['runs'], 1), float(duration))
 
 
 def _objective(where, value):
-    _mapping(where, value, _OBJECTIVE_KEYS)
+    require_mapping(where, value, _OBJECTIVE_KEYS)
     metric = value.get('metric', Objective.metric)
     if metric not in metric_names():
         raise ConfigError(f'{where}.metric: unknown metric {metric!r}')
@@ -247,12 +232,12 @@ def _dimension(where, name, value):
         if not isinstance(value['choice'], list) or not value['choice']:
             raise ConfigError(f'{where}: choice needs a non-empty list, got {value["choice"]!r}')
         return Dimension(name, choice=tuple(value['choice']))
-    _mapping(where, value, _RANGE_KEYS)
+    require_mapping(where, value, _RANGE_KEYS)
     for key in ('low', 'high'):
         if key not in value:
             raise ConfigError(f'{where}: missing {key} (or give {{choice: [...]}})')
     integer = bool(value.get('integer', False))
-    check = (lambda w, v: _integer(w, v, -2 ** 62)) if integer else _number
+    check = (lambda w, v: require_integer(w, v, -2 ** 62)) if integer else _number
     low, high = check(f'{where}.low', value['low']), check(f'{where}.high', value['high'])
     if not low < high:
         raise ConfigError(f'{where}: needs low < high, got [{low!r}, {high!r}]')
@@ -289,7 +274,7 @@ def _parameters(where, value):
 
 def tuning_from_mapping(document, path):
     """The :class:`TuningSpec` of a parsed spec read from ``path``."""
-    _mapping(path, document, _TOP_KEYS)
+    require_mapping(path, document, _TOP_KEYS)
     for key in ('campaign', 'controller', 'training', 'held_out', 'trials', 'parameters'):
         if key not in document:
             raise ConfigError(f'{path}: missing {key}')
@@ -318,8 +303,8 @@ def tuning_from_mapping(document, path):
         path, os.path.splitext(os.path.basename(path))[0], campaign_path, campaign, controller,
         tuple(chosen), _seeds(f'{path}.training', document['training']),
         _seeds(f'{path}.held_out', document['held_out']),
-        _integer(f'{path}.trials', document['trials'], 1),
-        _integer(f'{path}.sampler_seed', document.get('sampler_seed', 0), 0),
+        require_integer(f'{path}.trials', document['trials'], 1),
+        require_integer(f'{path}.sampler_seed', document.get('sampler_seed', 0), 0),
         _objective(f'{path}.objective', document.get('objective') or {}),
         _parameters(f'{path}.parameters', document['parameters']))
     few = dataclasses.replace(spec.training, runs=1)
