@@ -360,7 +360,9 @@ class GraphRun:
                     time.sleep(SETTLE)   # let the nodes finish their last callbacks
                     break
             if deadline is not None and now > deadline:
-                log('realtime run did not finish in time')
+                log('realtime run did not finish in time (the observer saw the plant at '
+                    f't = {progress} s and the outer loop at {observer.outer_stamp} s of '
+                    f'{args.duration:g} s)')
                 return 1
             # A realtime plant advances on its own unless it is dead or waits for a dead
             # node; a pending or recent restart keeps the normal limit, which covers the
