@@ -306,13 +306,19 @@ def campaign_from_mapping(document, where, base_dir):
                     tuple(runs))
 
 
-def load_campaign(path):
-    """Read, check and expand the spec file at ``path`` into a :class:`Campaign`."""
+def read_spec_file(path):
+    """The YAML document of the spec file at ``path``; ConfigError naming the file when it
+    cannot be read or parsed."""
     try:
         with open(path, encoding='utf-8') as stream:
-            document = yaml.safe_load(stream)
+            return yaml.safe_load(stream)
     except OSError as exc:
         raise ConfigError(f'cannot read {path}: {exc.strerror}') from None
     except yaml.YAMLError as exc:
         raise ConfigError(f'{path} is not valid YAML: {" ".join(str(exc).split())}') from None
-    return campaign_from_mapping(document, path, os.path.dirname(os.path.abspath(path)))
+
+
+def load_campaign(path):
+    """Read, check and expand the spec file at ``path`` into a :class:`Campaign`."""
+    return campaign_from_mapping(read_spec_file(path), path,
+                                 os.path.dirname(os.path.abspath(path)))

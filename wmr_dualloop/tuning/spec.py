@@ -44,7 +44,7 @@ import re
 import yaml
 
 from ..campaign.spec import (METRICS_START, SECTIONS, campaign_from_mapping, configured_value,
-                             require_integer, require_mapping)
+                             read_spec_file, require_integer, require_mapping)
 from ..campaign.summary import metric_names
 from ..core.errors import ConfigError
 
@@ -316,11 +316,4 @@ def tuning_from_mapping(document, path):
 
 def load_tuning(path):
     """Read and check the tuning spec at ``path``."""
-    try:
-        with open(path, encoding='utf-8') as stream:
-            document = yaml.safe_load(stream)
-    except OSError as exc:
-        raise ConfigError(f'cannot read {path}: {exc.strerror}') from None
-    except yaml.YAMLError as exc:
-        raise ConfigError(f'{path} is not valid YAML: {" ".join(str(exc).split())}') from None
-    return tuning_from_mapping(document, path)
+    return tuning_from_mapping(read_spec_file(path), path)
